@@ -1,0 +1,13 @@
+//! ExpressGesture: co-speech gesture animation from speech audio by database matching
+//! (Ferstl, Neff & McDonnell, CAVW 2021).
+//!
+//! The modules follow the data flow of `docs/architecture.md` §1: decode the audio, track its
+//! pitch, place gesture slots at pitch peaks, describe each slot's speech with GeMAPS features,
+//! predict expressive parameters, search the gesture database, and synthesise the animation.
+//! The engine is synchronous and deterministic; only `cli` knows about processes and files.
+
+#![warn(missing_docs)]
+#![deny(unsafe_code)]
+
+// Stage 1: bytes → mono 16 kHz clip.
+pub mod audio;
