@@ -11,3 +11,9 @@
 
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
+
+// Stage 2: clip → pitch contour (Praat To Pitch (ac)).
+pub mod pitch;
+
+// Offline: stroke intervals in motion capture.
+pub mod segment;
