@@ -583,4 +583,75 @@ mod tests {
         // The same header as PCM decodes, so the refusal above is about the encoding alone.
         assert!(decode(&raw_wav(1, 16, &[0u8; 6400]), &DecodeLimits::default()).is_ok());
     }
+
+    mod no_panic {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn valid_wav(channels: u16, bits: u16, float: bool) -> Vec<u8> {
+            let spec = hound::WavSpec {
+                channels,
+                sample_rate: 22_050,
+                bits_per_sample: bits,
+                sample_format: if float {
+                    hound::SampleFormat::Float
+                } else {
+                    hound::SampleFormat::Int
+                },
+            };
+            wav_bytes(spec, |w| {
+                for i in 0..(2_400 * u32::from(channels)) {
+                    let x = (i as f64 * 0.01).sin();
+                    match (float, bits) {
+                        (true, _) => w.write_sample(x as f32).unwrap(),
+                        (false, 8) => w.write_sample((x * 100.0) as i8).unwrap(),
+                        (false, 16) => w.write_sample((x * 30_000.0) as i16).unwrap(),
+                        (false, _) => w.write_sample((x * 8_000_000.0) as i32).unwrap(),
+                    }
+                }
+            })
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(256))]
+
+            #[test]
+            fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..2048)) {
+                let _ = decode(&bytes, &DecodeLimits::default());
+            }
+
+            #[test]
+            fn arbitrary_bytes_behind_a_riff_header_never_panic(
+                body in proptest::collection::vec(any::<u8>(), 0..2048),
+            ) {
+                let mut bytes = b"RIFF\xff\xff\xff\xffWAVEfmt ".to_vec();
+                bytes.extend_from_slice(&body);
+                let _ = decode(&bytes, &DecodeLimits::default());
+            }
+
+            #[test]
+            fn truncated_wavs_are_refused_cleanly(
+                layout in prop_oneof![
+                    Just((1u16, 16u16, false)), Just((2, 16, false)), Just((1, 8, false)),
+                    Just((3, 24, false)), Just((2, 32, true)),
+                ],
+                cut in 0usize..20_000,
+            ) {
+                let wav = valid_wav(layout.0, layout.1, layout.2);
+                let cut = cut.min(wav.len() - 1);
+                prop_assert!(decode(&wav[..cut], &DecodeLimits::default()).is_err());
+            }
+
+            #[test]
+            fn flipped_header_bytes_never_panic(
+                at in 0usize..44,
+                value in any::<u8>(),
+                layout in prop_oneof![Just((1u16, 16u16, false)), Just((2, 32, true))],
+            ) {
+                let mut wav = valid_wav(layout.0, layout.1, layout.2);
+                wav[at] = value;
+                let _ = decode(&wav, &DecodeLimits::default());
+            }
+        }
+    }
 }
