@@ -20,3 +20,6 @@ pub mod timing;
 
 // Offline: stroke intervals in motion capture.
 pub mod segment;
+
+// Stage 6: predicted parameters → database strokes (rank search, transition choice).
+pub mod matching;
