@@ -21,5 +21,8 @@ pub mod timing;
 // Offline: stroke intervals in motion capture.
 pub mod segment;
 
+// Stage 5: slot features → predicted expressive parameters.
+pub mod model;
+
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;
