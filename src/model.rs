@@ -309,6 +309,77 @@ impl Model {
     }
 }
 
+/// The default prior's mapping: (parameter, feature, weight on the utterance-standardised
+/// feature). Louder, more pitch-dynamic, faster-rising speech maps to faster, larger, more open
+/// gestures; `docs/prior-model.md` gives the reasons. Every weight is per standard deviation of
+/// the feature within the request, around an intercept of 0.5 (the middle of the database).
+pub const PRIOR_WEIGHTS: [(&str, &str, f64); 20] = [
+    ("velocity", "loudness_sma3_amean", 0.10),
+    ("velocity", "loudness_sma3_meanRisingSlope", 0.06),
+    ("velocity", "F0semitoneFrom27.5Hz_sma3nz_pctlrange0-2", 0.05),
+    ("velocity", "loudnessPeaksPerSec", 0.04),
+    ("velocity", "spectralFlux_sma3_amean", 0.04),
+    ("acceleration", "loudness_sma3_meanRisingSlope", 0.10),
+    (
+        "acceleration",
+        "F0semitoneFrom27.5Hz_sma3nz_meanRisingSlope",
+        0.06,
+    ),
+    ("acceleration", "spectralFlux_sma3_amean", 0.05),
+    ("acceleration", "loudness_sma3_amean", 0.04),
+    ("size", "loudness_sma3_amean", 0.08),
+    ("size", "F0semitoneFrom27.5Hz_sma3nz_pctlrange0-2", 0.07),
+    ("size", "equivalentSoundLevel_dBp", 0.05),
+    ("size", "F0semitoneFrom27.5Hz_sma3nz_stddevNorm", 0.04),
+    ("swivel", "loudness_sma3_percentile80.0", 0.07),
+    ("swivel", "F0semitoneFrom27.5Hz_sma3nz_percentile80.0", 0.06),
+    ("swivel", "loudness_sma3_pctlrange0-2", 0.04),
+    ("hand_opening", "loudness_sma3_amean", 0.06),
+    (
+        "hand_opening",
+        "F0semitoneFrom27.5Hz_sma3nz_pctlrange0-2",
+        0.05,
+    ),
+    ("hand_opening", "hammarbergIndexV_sma3nz_amean", -0.04),
+    ("hand_opening", "alphaRatioV_sma3nz_amean", 0.03),
+];
+
+/// The default prior for `feature_names` of `feature_set`: [`PRIOR_WEIGHTS`] with utterance
+/// standardisation. Features the table names but the set lacks contribute nothing.
+pub fn prior(feature_set: &str, feature_names: &[&str]) -> Model {
+    let parameters = PARAMETERS
+        .iter()
+        .map(|&parameter| LinearModel {
+            parameter: parameter.to_owned(),
+            intercept: 0.5,
+            weights: feature_names
+                .iter()
+                .map(|&feature| {
+                    PRIOR_WEIGHTS
+                        .iter()
+                        .filter(|(p, f, _)| *p == parameter && *f == feature)
+                        .map(|(_, _, w)| w)
+                        .sum()
+                })
+                .collect(),
+        })
+        .collect();
+    Model {
+        schema: SCHEMA.to_owned(),
+        kind: ModelKind::Prior,
+        description: "Untrained prior (docs/prior-model.md): relative prosodic emphasis within \
+                      the utterance drives relative gesture expressivity. Not fitted to any data."
+            .to_owned(),
+        feature_set: feature_set.to_owned(),
+        features: feature_names.iter().map(|s| (*s).to_owned()).collect(),
+        standardize: Standardize::Utterance,
+        mean: Vec::new(),
+        std: Vec::new(),
+        parameters,
+        training: None,
+    }
+}
+
 /// Per-column mean and population standard deviation over the finite values (0 spread when
 /// fewer than two).
 fn column_statistics(rows: &[Vec<f64>], n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -844,5 +915,18 @@ mod tests {
         let mut a = vec![4.0, 2.0, 2.0, 3.0];
         let x = solve_spd(&mut a, vec![2.0, 1.0], 2);
         assert!((x[0] - 0.5).abs() < 1e-12 && x[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_shipped_prior_is_exactly_the_documented_table() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models/prior.json");
+        let shipped: Model = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let names: Vec<&str> = shipped.features.iter().map(String::as_str).collect();
+        assert_eq!(names.len(), 88);
+        assert_eq!(shipped, prior("eGeMAPSv02", &names));
+        // Every feature the table names exists in the set, so no weight is silently dropped.
+        for (_, feature, _) in PRIOR_WEIGHTS {
+            assert!(names.contains(&feature), "{feature}");
+        }
     }
 }
