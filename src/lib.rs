@@ -26,3 +26,9 @@ pub mod model;
 
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;
+
+// Output: the Schedule JSON.
+pub mod schedule;
+
+// The whole pipeline, shared by the command line and the server.
+pub mod pipeline;

@@ -1,0 +1,270 @@
+//! The Schedule: what a request produced, as the JSON of `docs/architecture.md` §5
+//! (`schema: "expressgesture.schedule/1"`).
+//!
+//! Shaped for Unity's `JsonUtility`: objects and arrays of objects only, no maps with dynamic
+//! keys, no `null` — an optional object or an unknown number is left out. Times are seconds on
+//! the audio's time base (BVH frame k is at k / fps).
+
+use serde::Serialize;
+
+use crate::matching::{MatchMode, PARAMETERS};
+use crate::segment::Hand;
+use crate::timing::Interval;
+
+/// The schema string of every schedule.
+pub const SCHEMA: &str = "expressgesture.schedule/1";
+
+/// The whole result of one request.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Schedule {
+    /// Always [`SCHEMA`].
+    pub schema: &'static str,
+    /// The input audio.
+    pub audio: AudioInfo,
+    /// Frame rate of the animation.
+    pub fps: f64,
+    /// The database searched.
+    pub database: DatabaseInfo,
+    /// The model that predicted the parameters.
+    pub model: ModelInfo,
+    /// The settings in force.
+    pub settings: Settings,
+    /// The gestures, in time order.
+    pub gestures: Vec<ScheduledGesture>,
+    /// Things the caller should know (dropped slots, no pitch peaks, …).
+    pub warnings: Vec<Warning>,
+}
+
+/// The input audio.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AudioInfo {
+    /// Duration, s.
+    pub duration_s: f64,
+    /// The file's sample rate, Hz.
+    pub sample_rate_hz: u32,
+    /// The rate the analysis ran at, Hz.
+    pub analysis_rate_hz: u32,
+}
+
+/// The database searched.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DatabaseInfo {
+    /// `sha256:` of the database file.
+    pub id: String,
+    /// Number of strokes.
+    pub gestures: usize,
+    /// The parameters the database knows (others never appear in `predicted` or `match`).
+    pub parameters: Vec<String>,
+    /// Licence of the motion data.
+    pub license: String,
+}
+
+/// The model that predicted the parameters.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelInfo {
+    /// File name and `sha256:` of the model file.
+    pub id: String,
+    /// `prior` or `trained`.
+    pub kind: String,
+}
+
+/// The settings in force for the request.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Settings {
+    /// Rank or distance matching.
+    pub match_mode: MatchMode,
+    /// Minimum pitch-peak prominence, Hz.
+    pub peak_prominence: f64,
+    /// Minimum pitch-peak distance, s.
+    pub peak_min_distance_s: f64,
+    /// Whether strokes may repeat.
+    pub no_repeat: bool,
+    /// The speaker filter, when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speaker: Option<String>,
+    /// The seed, when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// The prediction multipliers, when any differs from 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale: Option<ParameterValues>,
+}
+
+/// One gesture: its slot, phases, prediction and match.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScheduledGesture {
+    /// Position in time order (dropped slots leave no gap).
+    pub index: usize,
+    /// The pitch peak the stroke is timed to, s.
+    pub pitch_peak_s: f64,
+    /// The speech whose features predicted the parameters.
+    pub window: Interval,
+    /// The movement into the stroke.
+    pub preparation: Preparation,
+    /// The matched stroke, placed 55 % before the peak.
+    pub stroke: Interval,
+    /// The movement back to rest, when there is time for one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub retraction: Option<Interval>,
+    /// The normalised values searched for (after scaling).
+    pub predicted: ParameterValues,
+    /// The stroke chosen.
+    #[serde(rename = "match")]
+    pub matched: Match,
+}
+
+/// Where a preparation starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PreparationFrom {
+    /// The rest pose.
+    Rest,
+    /// The previous stroke's end pose (the previous gesture then has no retraction).
+    Previous,
+}
+
+/// The movement into a stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Preparation {
+    /// Start, s.
+    pub start_s: f64,
+    /// End (= the stroke's start), s.
+    pub end_s: f64,
+    /// Rest or the previous stroke.
+    pub from: PreparationFrom,
+}
+
+/// The stroke a slot was given.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Match {
+    /// Row of the stroke in the database.
+    pub gesture_id: u32,
+    /// The BVH it came from, as given to `db build`.
+    pub source: String,
+    /// Its speaker.
+    pub speaker: String,
+    /// The active hand.
+    pub hand: Hand,
+    /// Its normalised parameters.
+    pub params: ParameterValues,
+    /// Its parameters in SI units (m/s, m/s², m, degrees, ratio).
+    pub raw: ParameterValues,
+    /// The matching score, lower is better.
+    pub score: f64,
+    /// How many candidates entered the transition choice.
+    pub candidates_considered: usize,
+}
+
+/// A request-level note.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Warning {
+    /// Stable snake_case code (`slot_dropped`, `no_pitch_peaks`, …).
+    pub code: &'static str,
+    /// What happened, for a person.
+    pub message: String,
+}
+
+/// The five parameters with unknown ones left out (never `null`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct ParameterValues {
+    /// Mean wrist speed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<f64>,
+    /// Acceleration to the first speed peak.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acceleration: Option<f64>,
+    /// Wrist path length.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub size: Option<f64>,
+    /// Arm swivel angle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub swivel: Option<f64>,
+    /// Hand opening relative to rest.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hand_opening: Option<f64>,
+}
+
+impl ParameterValues {
+    /// From values in [`PARAMETERS`] order, NaN (or a parameter not in `known`) left out.
+    pub fn from_array(values: [f64; 5], known: &[bool; 5]) -> Self {
+        let pick = |p: usize| (known[p] && values[p].is_finite()).then_some(values[p]);
+        Self {
+            velocity: pick(0),
+            acceleration: pick(1),
+            size: pick(2),
+            swivel: pick(3),
+            hand_opening: pick(4),
+        }
+    }
+
+    /// Names of the parameters present, in [`PARAMETERS`] order.
+    pub fn names(&self) -> Vec<&'static str> {
+        let present = [
+            self.velocity.is_some(),
+            self.acceleration.is_some(),
+            self.size.is_some(),
+            self.swivel.is_some(),
+            self.hand_opening.is_some(),
+        ];
+        PARAMETERS
+            .iter()
+            .zip(present)
+            .filter(|(_, p)| *p)
+            .map(|(n, _)| *n)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_parameters_are_left_out_not_null() {
+        let values = ParameterValues::from_array(
+            [0.1, f64::NAN, 0.3, 0.4, 0.5],
+            &[true, true, true, true, false],
+        );
+        let json = serde_json::to_string(&values).unwrap();
+        assert_eq!(json, r#"{"velocity":0.1,"size":0.3,"swivel":0.4}"#);
+        assert_eq!(values.names(), vec!["velocity", "size", "swivel"]);
+    }
+
+    #[test]
+    fn a_gesture_without_retraction_has_no_retraction_key() {
+        let gesture = ScheduledGesture {
+            index: 0,
+            pitch_peak_s: 1.0,
+            window: Interval {
+                start_s: 0.0,
+                end_s: 2.0,
+            },
+            preparation: Preparation {
+                start_s: 0.4,
+                end_s: 0.7,
+                from: PreparationFrom::Previous,
+            },
+            stroke: Interval {
+                start_s: 0.7,
+                end_s: 1.2,
+            },
+            retraction: None,
+            predicted: ParameterValues::default(),
+            matched: Match {
+                gesture_id: 3,
+                source: "a.bvh".into(),
+                speaker: "s".into(),
+                hand: Hand::Right,
+                params: ParameterValues::default(),
+                raw: ParameterValues::default(),
+                score: 1.5,
+                candidates_considered: 10,
+            },
+        };
+        let json = serde_json::to_value(&gesture).unwrap();
+        assert!(json.get("retraction").is_none());
+        assert_eq!(json["preparation"]["from"], "previous");
+        assert_eq!(json["match"]["hand"], "right");
+        assert!(!serde_json::to_string(&gesture).unwrap().contains("null"));
+    }
+}
