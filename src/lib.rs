@@ -27,6 +27,9 @@ pub mod model;
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;
 
+// Stage 7: placed strokes → continuous animation (preparations, retractions, idle sway).
+pub mod synth;
+
 // Output: the Schedule JSON.
 pub mod schedule;
 

@@ -1,0 +1,471 @@
+//! Synthesis (paper §3.3, Fig. 2): placed strokes → one continuous animation on the audio's
+//! time base (`docs/architecture.md` §1 "Synthesis").
+//!
+//! The arm chains come from the matched strokes, joined by splines: a **preparation** from the
+//! rest pose (or, when the gap is too short for a retraction and a preparation, a direct
+//! **transition** from the previous stroke's last pose) and a **retraction** back to rest when
+//! there is time. Every other joint holds the rest pose plus a small, low-frequency idle sway
+//! (seeded, deterministic). Rotations are local joint quaternions; splines are cubic Hermite
+//! curves in the tangent space of the target pose, with end velocities taken from the strokes,
+//! so that pose and angular velocity are continuous at every phase boundary.
+
+use glam::{DQuat, DVec3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::schedule::PreparationFrom;
+use crate::timing::Interval;
+
+/// Shortest and longest preparation, s.
+pub const PREPARATION_S: (f64, f64) = (0.25, 1.0);
+
+/// Shortest and longest retraction, s.
+pub const RETRACTION_S: (f64, f64) = (0.3, 1.2);
+
+/// A retraction shorter than this is not worth starting: the arm holds instead.
+const MIN_RETRACTION_S: f64 = 0.15;
+
+/// What phase planning needs to know about one placed stroke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrokeTiming {
+    /// Where the stroke sits on the audio time base.
+    pub stroke: Interval,
+    /// Distance from the rest pose to the stroke's first pose, m (the farther-moving wrist).
+    pub from_rest_m: f64,
+    /// Distance from the stroke's last pose back to rest, m (the farther-moving wrist).
+    pub to_rest_m: f64,
+    /// The stroke's mean wrist speed, m/s.
+    pub speed_m_s: f64,
+}
+
+/// The movement phases around one stroke.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Phases {
+    /// The preparation before the stroke.
+    pub preparation: Interval,
+    /// Where the preparation starts from.
+    pub from: PreparationFrom,
+    /// The stroke itself.
+    pub stroke: Interval,
+    /// The retraction after it, when there is one.
+    pub retraction: Option<Interval>,
+}
+
+/// Preparations, transitions and retractions for strokes in time order (non-overlapping),
+/// timed at stroke-matched speed.
+pub fn plan_phases(strokes: &[StrokeTiming], audio_duration_s: f64) -> Vec<Phases> {
+    let need =
+        |distance: f64, speed: f64, (lo, hi): (f64, f64)| (distance / speed.max(0.2)).clamp(lo, hi);
+    let mut phases: Vec<Phases> = Vec::with_capacity(strokes.len());
+    for (i, s) in strokes.iter().enumerate() {
+        let prep_need = need(s.from_rest_m, s.speed_m_s, PREPARATION_S);
+        let (preparation, from) = match i.checked_sub(1).map(|j| (j, &strokes[j])) {
+            None => (
+                Interval {
+                    start_s: (s.stroke.start_s - prep_need).max(0.0),
+                    end_s: s.stroke.start_s,
+                },
+                PreparationFrom::Rest,
+            ),
+            Some((j, previous)) => {
+                let gap = s.stroke.start_s - previous.stroke.end_s;
+                let retract_need = need(previous.to_rest_m, previous.speed_m_s, RETRACTION_S);
+                if gap >= retract_need + prep_need {
+                    phases[j].retraction = Some(Interval {
+                        start_s: previous.stroke.end_s,
+                        end_s: previous.stroke.end_s + retract_need,
+                    });
+                    (
+                        Interval {
+                            start_s: s.stroke.start_s - prep_need,
+                            end_s: s.stroke.start_s,
+                        },
+                        PreparationFrom::Rest,
+                    )
+                } else {
+                    (
+                        Interval {
+                            start_s: previous.stroke.end_s,
+                            end_s: s.stroke.start_s,
+                        },
+                        PreparationFrom::Previous,
+                    )
+                }
+            }
+        };
+        phases.push(Phases {
+            preparation,
+            from,
+            stroke: s.stroke,
+            retraction: None,
+        });
+    }
+    if let (Some(last), Some(s)) = (phases.last_mut(), strokes.last()) {
+        let end =
+            (s.stroke.end_s + need(s.to_rest_m, s.speed_m_s, RETRACTION_S)).min(audio_duration_s);
+        if end - s.stroke.end_s >= MIN_RETRACTION_S {
+            last.retraction = Some(Interval {
+                start_s: s.stroke.end_s,
+                end_s: end,
+            });
+        }
+    }
+    phases
+}
+
+/// One stroke's arm-chain motion: local rotations of the animated joints, frame by frame at
+/// `fps`, covering exactly the stroke.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrokeMotion {
+    /// Source frame rate.
+    pub fps: f64,
+    /// `frames[k][j]`: rotation of animated joint j at source frame k (at least one frame).
+    pub frames: Vec<Vec<DQuat>>,
+}
+
+impl StrokeMotion {
+    fn duration_s(&self) -> f64 {
+        (self.frames.len().saturating_sub(1)) as f64 / self.fps
+    }
+
+    /// The pose at `t` seconds into the stroke (slerp between source frames, held at the ends).
+    fn pose_at(&self, t: f64, j: usize) -> DQuat {
+        let last = self.frames.len() - 1;
+        let x = (t * self.fps).clamp(0.0, last as f64);
+        let k = (x.floor() as usize).min(last);
+        let u = x - k as f64;
+        if k == last || u == 0.0 {
+            self.frames[k][j]
+        } else {
+            self.frames[k][j].slerp(self.frames[k + 1][j], u)
+        }
+    }
+
+    /// Angular velocity (rad/s, local tangent) at the first or last frame, by one-sided
+    /// differences; 0 for a one-frame stroke.
+    fn end_velocity(&self, j: usize, at_start: bool) -> DVec3 {
+        let n = self.frames.len();
+        if n < 2 {
+            return DVec3::ZERO;
+        }
+        let (a, b) = if at_start {
+            (self.frames[0][j], self.frames[1][j])
+        } else {
+            (self.frames[n - 2][j], self.frames[n - 1][j])
+        };
+        log(a.inverse() * same_hemisphere(b, a)) * self.fps
+    }
+}
+
+/// Settings of the idle sway of the non-arm joints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sway {
+    /// Peak angle per swaying joint, degrees.
+    pub amplitude_deg: f64,
+    /// Seed of the phases and frequencies.
+    pub seed: u64,
+}
+
+impl Default for Sway {
+    fn default() -> Self {
+        Self {
+            amplitude_deg: 1.2,
+            seed: 0,
+        }
+    }
+}
+
+/// The joints of the skeleton as synthesis sees them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rig {
+    /// Rest-pose local rotation of every joint.
+    pub rest: Vec<DQuat>,
+    /// The joints the strokes animate (arm chains), as indices into `rest`; a [`StrokeMotion`]'s
+    /// joint j is `arm_joints[j]`.
+    pub arm_joints: Vec<usize>,
+    /// Torso and head joints that sway at idle.
+    pub sway_joints: Vec<usize>,
+}
+
+/// Renders `frames` output frames at `fps` (frame k at k / fps): `out[k][joint]`.
+///
+/// # Panics
+/// If `strokes` and `phases` differ in length or a stroke has no frames (contract violations).
+pub fn synthesize(
+    rig: &Rig,
+    strokes: &[StrokeMotion],
+    phases: &[Phases],
+    fps: f64,
+    frames: usize,
+    sway: &Sway,
+) -> Vec<Vec<DQuat>> {
+    assert_eq!(strokes.len(), phases.len(), "one phase plan per stroke");
+    assert!(
+        strokes.iter().all(|s| !s.frames.is_empty()),
+        "strokes have frames"
+    );
+    let oscillators = sway_oscillators(rig.sway_joints.len(), sway);
+    let mut out = Vec::with_capacity(frames);
+    let mut cursor = 0usize;
+    for k in 0..frames {
+        let t = k as f64 / fps;
+        let mut pose = rig.rest.clone();
+        for (s, &joint) in rig.sway_joints.iter().enumerate() {
+            let [(fa, pa), (fb, pb)] = oscillators[s];
+            let angle = sway.amplitude_deg.to_radians();
+            let axis = DVec3::new(
+                angle * (std::f64::consts::TAU * fa * t + pa).sin(),
+                0.5 * angle * (std::f64::consts::TAU * fb * t + pb).sin(),
+                0.7 * angle * (std::f64::consts::TAU * fb * t + pa).cos(),
+            );
+            pose[joint] = rig.rest[joint] * DQuat::from_scaled_axis(axis);
+        }
+        while cursor < phases.len() && phase_end(&phases[cursor]) < t {
+            cursor += 1;
+        }
+        // The active gesture is the one whose span (preparation to retraction) holds t; between
+        // gestures the arms rest.
+        if let Some(g) = (cursor..phases.len())
+            .find(|&g| phases[g].preparation.start_s <= t)
+            .filter(|&g| t <= phase_end(&phases[g]))
+        {
+            arm_pose(rig, strokes, phases, g, t, &mut pose);
+        }
+        out.push(pose);
+    }
+    out
+}
+
+fn phase_end(p: &Phases) -> f64 {
+    p.retraction.map_or(p.stroke.end_s, |r| r.end_s)
+}
+
+/// The arm joints of `pose` during gesture `g` at time `t`.
+fn arm_pose(
+    rig: &Rig,
+    strokes: &[StrokeMotion],
+    phases: &[Phases],
+    g: usize,
+    t: f64,
+    pose: &mut [DQuat],
+) {
+    let phase = &phases[g];
+    let stroke = &strokes[g];
+    for (j, &joint) in rig.arm_joints.iter().enumerate() {
+        let rest = rig.rest[joint];
+        pose[joint] = if t < phase.stroke.start_s {
+            let (from, from_velocity) = match phase.from {
+                PreparationFrom::Rest => (rest, DVec3::ZERO),
+                PreparationFrom::Previous => {
+                    let previous = &strokes[g - 1];
+                    (
+                        previous.pose_at(previous.duration_s(), j),
+                        previous.end_velocity(j, false),
+                    )
+                }
+            };
+            hermite(
+                from,
+                from_velocity,
+                stroke.frames[0][j],
+                stroke.end_velocity(j, true),
+                phase.preparation,
+                t,
+            )
+        } else if t <= phase.stroke.end_s {
+            stroke.pose_at(t - phase.stroke.start_s, j)
+        } else if let Some(retraction) = phase.retraction {
+            hermite(
+                stroke.pose_at(stroke.duration_s(), j),
+                stroke.end_velocity(j, false),
+                rest,
+                DVec3::ZERO,
+                retraction,
+                t,
+            )
+        } else {
+            // No retraction: hold the last pose until the next gesture takes over.
+            stroke.pose_at(stroke.duration_s(), j)
+        };
+    }
+}
+
+/// Cubic Hermite from (`a`, angular velocity `va`) at `span.start_s` to (`b`, `vb`) at
+/// `span.end_s`, in the tangent space at `b`: q(u) = b · exp(r(u)), r(0) = log(b⁻¹a), r(1) = 0.
+fn hermite(a: DQuat, va: DVec3, b: DQuat, vb: DVec3, span: Interval, t: f64) -> DQuat {
+    let length = span.duration_s();
+    if length <= 0.0 {
+        return b;
+    }
+    let u = ((t - span.start_s) / length).clamp(0.0, 1.0);
+    let r0 = log(b.inverse() * same_hemisphere(a, b));
+    let (u2, u3) = (u * u, u * u * u);
+    let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
+    let h10 = u3 - 2.0 * u2 + u;
+    let h11 = u3 - u2;
+    let r = r0 * h00 + va * (length * h10) + vb * (length * h11);
+    (b * DQuat::from_scaled_axis(r)).normalize()
+}
+
+/// `q` or `−q`, whichever is on `reference`'s side (the shorter way round).
+fn same_hemisphere(q: DQuat, reference: DQuat) -> DQuat {
+    if q.dot(reference) < 0.0 { -q } else { q }
+}
+
+/// The rotation vector (axis × angle) of a unit quaternion.
+fn log(q: DQuat) -> DVec3 {
+    let q = if q.w < 0.0 { -q } else { q };
+    q.to_scaled_axis()
+}
+
+/// Two (frequency Hz, phase rad) pairs per swaying joint: slow (0.1–0.35 Hz), seeded.
+fn sway_oscillators(joints: usize, sway: &Sway) -> Vec<[(f64, f64); 2]> {
+    let mut rng = ChaCha8Rng::seed_from_u64(sway.seed);
+    (0..joints)
+        .map(|_| {
+            std::array::from_fn(|_| {
+                (
+                    0.1 + 0.25 * rng.random::<f64>(),
+                    std::f64::consts::TAU * rng.random::<f64>(),
+                )
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn timing(start: f64, end: f64) -> StrokeTiming {
+        StrokeTiming {
+            stroke: Interval {
+                start_s: start,
+                end_s: end,
+            },
+            from_rest_m: 0.3,
+            to_rest_m: 0.3,
+            speed_m_s: 0.6,
+        }
+    }
+
+    #[test]
+    fn a_short_gap_becomes_a_transition_and_a_long_one_a_retraction_and_preparation() {
+        let phases = plan_phases(&[timing(1.0, 1.6), timing(1.9, 2.5), timing(5.0, 5.6)], 8.0);
+        assert_eq!(phases[0].from, PreparationFrom::Rest);
+        assert!((phases[0].preparation.start_s - 0.5).abs() < 1e-12);
+        // 0.3 s gap < 0.5 + 0.5: a direct transition, and the first stroke has no retraction.
+        assert_eq!(phases[1].from, PreparationFrom::Previous);
+        assert_eq!(phases[0].retraction, None);
+        assert_eq!(phases[1].preparation.start_s, 1.6);
+        // 2.5 s gap: retraction, rest, preparation.
+        assert_eq!(phases[2].from, PreparationFrom::Rest);
+        assert!(phases[1].retraction.is_some());
+        assert!(phases[2].retraction.is_some());
+        for p in &phases {
+            assert!(p.preparation.end_s == p.stroke.start_s);
+        }
+    }
+
+    #[test]
+    fn the_last_retraction_is_cut_at_the_audio_end_or_dropped() {
+        let phases = plan_phases(&[timing(1.0, 1.6)], 1.9);
+        assert_eq!(phases[0].retraction.unwrap().end_s, 1.9);
+        let phases = plan_phases(&[timing(1.0, 1.6)], 1.65);
+        assert_eq!(phases[0].retraction, None);
+    }
+
+    /// A one-joint rig whose stroke swings about Z at a constant angular velocity.
+    fn swing(start_deg: f64, deg_per_s: f64, seconds: f64, fps: f64) -> StrokeMotion {
+        let n = (seconds * fps).round() as usize + 1;
+        StrokeMotion {
+            fps,
+            frames: (0..n)
+                .map(|k| {
+                    let angle = (start_deg + deg_per_s * k as f64 / fps).to_radians();
+                    vec![DQuat::from_rotation_z(angle)]
+                })
+                .collect(),
+        }
+    }
+
+    fn angle_z(q: DQuat) -> f64 {
+        let q = if q.w < 0.0 { -q } else { q };
+        q.to_scaled_axis().z.to_degrees()
+    }
+
+    #[test]
+    fn pose_and_velocity_are_continuous_at_every_boundary() {
+        let rig = Rig {
+            rest: vec![DQuat::IDENTITY],
+            arm_joints: vec![0],
+            sway_joints: vec![],
+        };
+        // A transition that reverses direction, then a retraction.
+        let strokes = vec![swing(40.0, 60.0, 0.6, 30.0), swing(60.0, -90.0, 0.5, 30.0)];
+        let phases = plan_phases(
+            &[
+                StrokeTiming {
+                    speed_m_s: 0.8,
+                    ..timing(1.0, 1.6)
+                },
+                StrokeTiming {
+                    speed_m_s: 0.8,
+                    ..timing(1.9, 2.4)
+                },
+            ],
+            4.0,
+        );
+        assert_eq!(phases[1].from, PreparationFrom::Previous);
+        // At a high frame rate a smooth curve changes velocity little per frame, while a kink
+        // (a velocity jump at a boundary) shows in full, whatever the rate.
+        let fps = 480.0;
+        let frames = synthesize(&rig, &strokes, &phases, fps, 1920, &Sway::default());
+        let angles: Vec<f64> = frames.iter().map(|f| angle_z(f[0])).collect();
+        let velocity: Vec<f64> = angles.windows(2).map(|w| (w[1] - w[0]) * fps).collect();
+        let max_speed = velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(max_speed < 600.0, "peak speed {max_speed}°/s");
+        let max_velocity_step = velocity
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            max_velocity_step < 25.0,
+            "a velocity jump of {max_velocity_step}°/s between frames"
+        );
+        // At rest before the first preparation and after the last retraction.
+        assert!(angles[0].abs() < 1e-9);
+        assert!(angles[1919].abs() < 1e-9);
+        // Inside a stroke the source motion plays unchanged.
+        let k = (1.3 * fps) as usize;
+        assert!((angles[k] - (40.0 + 60.0 * 0.3)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn idle_sway_is_small_slow_and_reproducible() {
+        let rig = Rig {
+            rest: vec![DQuat::IDENTITY, DQuat::IDENTITY],
+            arm_joints: vec![],
+            sway_joints: vec![1],
+        };
+        let a = synthesize(&rig, &[], &[], 30.0, 300, &Sway::default());
+        let b = synthesize(&rig, &[], &[], 30.0, 300, &Sway::default());
+        assert_eq!(a, b);
+        let c = synthesize(
+            &rig,
+            &[],
+            &[],
+            30.0,
+            300,
+            &Sway {
+                seed: 7,
+                ..Sway::default()
+            },
+        );
+        assert_ne!(a, c);
+        for frame in &a {
+            assert_eq!(frame[0], DQuat::IDENTITY);
+            assert!(frame[1].angle_between(DQuat::IDENTITY).to_degrees() < 2.5);
+        }
+    }
+}
