@@ -84,6 +84,9 @@ impl Clip {
 /// Why a byte string is not usable audio.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum AudioError {
+    /// The file could not be read at all.
+    #[error("cannot read the file: {0}")]
+    Unreadable(String),
     /// The bytes are not a RIFF/WAVE file, or its header is malformed.
     #[error("not a WAV file: {0}")]
     NotWav(String),
@@ -202,10 +205,9 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
 /// Reads a file and [`decode`]s it.
 ///
 /// # Errors
-/// The I/O error (as `NotWav` with the path) or the decoding error.
+/// [`AudioError::Unreadable`] when the file cannot be read, else as [`decode`].
 pub fn decode_file(path: &std::path::Path, limits: &DecodeLimits) -> Result<Clip, AudioError> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| AudioError::NotWav(format!("cannot read {}: {e}", path.display())))?;
+    let bytes = std::fs::read(path).map_err(|e| AudioError::Unreadable(e.to_string()))?;
     decode(&bytes, limits)
 }
 

@@ -35,3 +35,6 @@ pub mod schedule;
 
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
+
+// Front end: the command line.
+pub mod cli;

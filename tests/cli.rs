@@ -1,0 +1,179 @@
+//! The command line as a user meets it: exit codes, the one-line error, output formats and files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+}
+
+fn example_wav() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech_lj001-0001.wav")
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn stderr_last_line(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr)
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .to_owned()
+}
+
+fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
+    let path = dir.path().join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
+
+#[test]
+fn pitch_writes_one_csv_row_per_praat_frame() {
+    let output = run(&["pitch", example_wav().to_str().unwrap()]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let csv = String::from_utf8(output.stdout).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("time,f0"));
+    let rows: Vec<(f64, f64)> = lines
+        .map(|l| {
+            let (t, f) = l.split_once(',').unwrap();
+            (t.parse().unwrap(), f.parse().unwrap())
+        })
+        .collect();
+    // 9.655 s at 16 kHz: floor((9.655 − 0.04) / 0.01) + 1 frames, 10 ms apart.
+    let duration = 154_480.0 / 16_000.0;
+    let expected = ((duration - 0.04) / 0.01f64).floor() as usize + 1;
+    assert_eq!(rows.len(), expected);
+    assert!(
+        rows.windows(2)
+            .all(|w| (w[1].0 - w[0].0 - 0.01).abs() < 1e-9)
+    );
+    let voiced = rows.iter().filter(|r| r.1 > 0.0).count();
+    assert!(
+        voiced > rows.len() / 3,
+        "only {voiced} voiced frames in speech"
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r.1 == 0.0 || (75.0..600.0).contains(&r.1))
+    );
+}
+
+#[test]
+fn timing_writes_peaks_and_slots_as_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("timing.json");
+    let output = run(&[
+        "timing",
+        example_wav().to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(output.stdout.is_empty());
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+    let peaks = json["peaks"].as_array().unwrap();
+    let slots = json["slots"].as_array().unwrap();
+    assert!(peaks.len() >= 4, "{} peaks in 9.7 s of speech", peaks.len());
+    assert_eq!(peaks.len(), slots.len());
+    for (peak, slot) in peaks.iter().zip(slots) {
+        let t = peak["time_s"].as_f64().unwrap();
+        assert!(peak["f0_hz"].as_f64().unwrap() > 0.0);
+        assert!(peak["prominence_hz"].as_f64().unwrap() >= 0.5);
+        assert_eq!(slot["pitch_peak_s"].as_f64().unwrap(), t);
+        let start = slot["window"]["start_s"].as_f64().unwrap();
+        let end = slot["window"]["end_s"].as_f64().unwrap();
+        assert!(start <= t && t <= end);
+        assert!(slot["max_stroke_s"].as_f64().unwrap() > 0.0);
+    }
+    let times: Vec<f64> = peaks
+        .iter()
+        .map(|p| p["time_s"].as_f64().unwrap())
+        .collect();
+    assert!(times.windows(2).all(|w| w[1] - w[0] > 1.1));
+}
+
+#[test]
+fn the_same_input_gives_the_same_bytes() {
+    let a = run(&["timing", example_wav().to_str().unwrap()]);
+    let b = run(&["timing", example_wav().to_str().unwrap()]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+}
+
+#[test]
+fn bad_audio_exits_2_with_one_error_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let garbage = write_temp(&dir, "garbage.wav", b"this is not audio at all");
+    let output = run(&["pitch", garbage.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(last.starts_with("error: "), "{last}");
+    assert!(last.contains("not a WAV file"), "{last}");
+    assert!(last.contains("garbage.wav"), "{last}");
+
+    let missing = dir.path().join("missing.wav");
+    let output = run(&["timing", missing.to_str().unwrap()]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).contains("cannot read"));
+}
+
+#[test]
+fn audio_over_the_limit_is_refused() {
+    let output = run(&[
+        "pitch",
+        example_wav().to_str().unwrap(),
+        "--max-audio-s",
+        "5",
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).contains("the limit is 5 s"));
+}
+
+#[test]
+fn bad_flags_exit_2_with_the_error_last() {
+    let output = run(&[
+        "timing",
+        example_wav().to_str().unwrap(),
+        "--peak-min-distance-s",
+        "20",
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).contains("between 0.1 and 10 s"));
+
+    let output = run(&["pitch", "--no-such-flag"]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).starts_with("error: "));
+}
+
+#[test]
+fn an_unwritable_output_is_the_users_error_and_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("no/such/folder/out.csv");
+    let output = run(&[
+        "pitch",
+        example_wav().to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).contains("cannot write"));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
+fn help_and_version_exit_0() {
+    assert!(run(&["--help"]).status.success());
+    assert!(run(&["--version"]).status.success());
+    assert!(run(&["pitch", "--help"]).status.success());
+}
