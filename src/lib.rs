@@ -17,3 +17,6 @@ pub mod pitch;
 
 // Offline: stroke intervals in motion capture.
 pub mod segment;
+
+// Offline: motion capture — skeletons, BVH read/write, forward kinematics, the body frame.
+pub mod motion;
