@@ -20,3 +20,6 @@ pub mod segment;
 
 // Offline: motion capture — skeletons, BVH read/write, forward kinematics, the body frame.
 pub mod motion;
+
+// Offline: the five expressive parameters of a stroke.
+pub mod params;
