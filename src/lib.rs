@@ -23,3 +23,6 @@ pub mod motion;
 
 // Offline: the five expressive parameters of a stroke.
 pub mod params;
+
+// Offline: the gesture database table file — builder, memory-mapped reader, verify.
+pub mod db;
