@@ -531,3 +531,96 @@ pub fn build(
     report.strokes = builder.len();
     Ok((builder.finish(), report))
 }
+
+/// An annotation does not belong to any input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MatchError {
+    /// The annotation names a BVH that is not among the inputs.
+    #[error(
+        "annotation line {line}: {file} is not among the BVH inputs (paths in the CSV are relative to the CSV's folder)"
+    )]
+    NotAnInput {
+        /// The annotation's line.
+        line: usize,
+        /// The file it names.
+        file: String,
+    },
+    /// An annotation without a file, with several inputs.
+    #[error(
+        "annotation line {line} names no file, which only works with a single BVH input (found {inputs})"
+    )]
+    Ambiguous {
+        /// The annotation's line.
+        line: usize,
+        /// Inputs given.
+        inputs: usize,
+    },
+}
+
+/// Assigns annotated strokes to the loaded sources: by `file` (compared as canonical paths), or
+/// to the only source when the annotation names none (ELAN tiers, `segment` output).
+///
+/// # Errors
+/// [`MatchError`] for an annotation that fits no input.
+pub fn strokes_from_annotations(
+    sources: &[LoadedSource],
+    annotations: &[crate::segment::AnnotatedStroke],
+) -> Result<Vec<StrokeSpec>, MatchError> {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let keys: Vec<PathBuf> = sources.iter().map(|s| canon(&s.input.path)).collect();
+    annotations
+        .iter()
+        .map(|a| {
+            let source = match &a.file {
+                Some(f) => {
+                    let key = canon(f);
+                    keys.iter()
+                        .position(|k| *k == key)
+                        .ok_or_else(|| MatchError::NotAnInput {
+                            line: a.line,
+                            file: f.display().to_string(),
+                        })?
+                }
+                None if sources.len() == 1 => 0,
+                None => {
+                    return Err(MatchError::Ambiguous {
+                        line: a.line,
+                        inputs: sources.len(),
+                    });
+                }
+            };
+            Ok(StrokeSpec {
+                source,
+                interval: StrokeInterval {
+                    start_s: a.start_s,
+                    end_s: a.end_s,
+                    hand: a.hand.unwrap_or(crate::segment::Hand::Both),
+                },
+                speaker: a.speaker.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Finds strokes automatically in every source (`segment::auto_strokes` on its wrist track),
+/// in parallel, in source order.
+pub fn auto_strokes(
+    sources: &[LoadedSource],
+    settings: &crate::segment::AutoStrokeSettings,
+) -> Vec<StrokeSpec> {
+    let per_source: Vec<Vec<StrokeSpec>> = sources
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            crate::segment::auto_strokes(&s.track.wrist_track(), settings)
+                .into_iter()
+                .map(|interval| StrokeSpec {
+                    source: i,
+                    interval,
+                    speaker: None,
+                })
+                .collect()
+        })
+        .collect();
+    per_source.into_iter().flatten().collect()
+}

@@ -1,0 +1,161 @@
+//! Gesture-database benchmarks: building and opening tables of 23,700 and 1,000,000 strokes
+//! (synthetic parameters; the Bandai skeleton of the committed fixture), and reading one
+//! stroke's motion. Before the timings it prints, once, the resident memory of a process that
+//! opens the 1,000,000-stroke table through mmap and then touches one column, to show that
+//! opening maps without reading.
+//!
+//! Run: `cargo bench --bench db`.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use expressgesture::db::{GestureDb, Metadata, SourceInfo, StrokeRow, TableBuilder, open_mmap};
+use expressgesture::motion::layout::to_output_layout;
+use expressgesture::motion::{BodySpace, JointMap, Motion, bvh};
+use expressgesture::params::Parameter;
+use expressgesture::segment::Hand;
+
+fn skeleton_motion() -> Motion {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/motion/bandai_byebye_active_cut.bvh");
+    to_output_layout(&bvh::parse(&std::fs::read(p).unwrap()).unwrap()).unwrap()
+}
+
+/// A table of `n` strokes with `frames` stored motion frames each (0 = no motion).
+fn synthetic(n: usize, frames: usize, motion: &Motion) -> Vec<u8> {
+    let roles = JointMap::default().resolve(motion.skeleton()).unwrap();
+    let space = BodySpace::resolve(motion, None, None).unwrap();
+    let mut meta = Metadata::new(motion.skeleton().clone(), 30.0, space, roles);
+    meta.sources = vec![SourceInfo {
+        path: "synthetic.bvh".into(),
+        frames: 1_000_000,
+        sha256: "sha256:0".into(),
+        license: "synthetic".into(),
+    }];
+    meta.speakers = vec!["synthetic".into()];
+    meta.v_max_m_s = 2.0;
+    let ch = motion.skeleton().channel_count();
+    let mut b = TableBuilder::new(meta);
+    b.reserve(n, n * frames * ch);
+    let frame: Vec<f32> = motion.frame(0).iter().map(|&v| v as f32).collect();
+    let mut clip = Vec::with_capacity(frames * ch);
+    for _ in 0..frames {
+        clip.extend_from_slice(&frame);
+    }
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = || {
+        // xorshift64*: deterministic, no RNG dependency.
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        (x.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..n {
+        let len = if frames > 0 {
+            frames as u32
+        } else {
+            5 + (i % 40) as u32
+        };
+        let row = StrokeRow {
+            source: 0,
+            speaker: 0,
+            hand: if i % 2 == 0 { Hand::Left } else { Hand::Right },
+            start_frame: (i as u32) % 900_000,
+            end_frame: (i as u32) % 900_000 + len - 1,
+            duration_s: (len - 1) as f32 / 30.0,
+            raw: [
+                next() * 2.0,
+                next() * 20.0,
+                next(),
+                next() * 120.0,
+                f64::NAN,
+            ],
+            wrists: [[next() as f32; 3]; 4],
+            context: [0, 0],
+        };
+        b.push(row, &clip).unwrap();
+    }
+    b.finish()
+}
+
+fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+fn benches(c: &mut Criterion) {
+    let motion = skeleton_motion();
+    let dir = tempfile::tempdir().unwrap();
+    let small_path = dir.path().join("small.egdb");
+    let big_path = dir.path().join("big.egdb");
+    let small = synthetic(23_700, 8, &motion);
+    std::fs::write(&small_path, &small).unwrap();
+    {
+        let big = synthetic(1_000_000, 0, &motion);
+        std::fs::write(&big_path, &big).unwrap();
+        eprintln!(
+            "table sizes: 23,700 strokes × 8 frames = {} bytes; 1,000,000 strokes, no motion = {} bytes",
+            small.len(),
+            big.len()
+        );
+    }
+
+    // Resident memory around an mmap open of the big table (the bytes above were dropped).
+    let before = rss_kib();
+    let t = Instant::now();
+    let db = open_mmap(&big_path).unwrap();
+    let open_time = t.elapsed();
+    let after_open = rss_kib();
+    let s: f32 = db.raw(Parameter::Velocity).iter().sum();
+    black_box(s);
+    let after_column = rss_kib();
+    eprintln!(
+        "1,000,000 strokes: first open {:?}; VmRSS {} KiB before, +{} KiB after open, +{} KiB after summing one 4 MB column",
+        open_time,
+        before,
+        after_open.saturating_sub(before),
+        after_column.saturating_sub(before)
+    );
+    drop(db);
+
+    let mut g = c.benchmark_group("db");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(5));
+    g.bench_function("build 23,700 strokes (8 motion frames each)", |b| {
+        b.iter(|| black_box(synthetic(23_700, 8, &motion)).len())
+    });
+    g.bench_function("build 1,000,000 strokes (no motion)", |b| {
+        b.iter(|| black_box(synthetic(1_000_000, 0, &motion)).len())
+    });
+    g.bench_function("open 23,700 strokes (mmap)", |b| {
+        b.iter(|| black_box(open_mmap(&small_path).unwrap()).len())
+    });
+    g.bench_function("open 1,000,000 strokes (mmap)", |b| {
+        b.iter(|| black_box(open_mmap(&big_path).unwrap()).len())
+    });
+    g.bench_function("verify 23,700 strokes", |b| {
+        let db = GestureDb::open(small.clone()).unwrap();
+        b.iter(|| db.verify().unwrap())
+    });
+    let db = open_mmap(&small_path).unwrap();
+    g.bench_function("read one stroke's motion (23,700-stroke table)", |b| {
+        let mut id = 0;
+        b.iter(|| {
+            id = (id + 7919) % db.len();
+            let m = db.stroke_motion(id).unwrap();
+            black_box(m.values.iter().sum::<f32>())
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(db_benches, benches);
+criterion_main!(db_benches);
