@@ -4,7 +4,8 @@
 //! The modules follow the data flow of `docs/architecture.md` §1: decode the audio, track its
 //! pitch, place gesture slots at pitch peaks, describe each slot's speech with GeMAPS features,
 //! predict expressive parameters, search the gesture database, and synthesise the animation.
-//! The engine is synchronous and deterministic; only `cli` knows about processes and files.
+//! The offline side turns motion capture into that database. The engine is synchronous and
+//! deterministic; only `cli` (and the server) know about processes, files and sockets.
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -20,6 +21,15 @@ pub mod timing;
 
 // Offline: stroke intervals in motion capture.
 pub mod segment;
+
+// Offline: motion capture — skeletons, BVH read/write, forward kinematics, the body frame.
+pub mod motion;
+
+// Offline: the five expressive parameters of a stroke.
+pub mod params;
+
+// Offline: the gesture database table file — builder, memory-mapped reader, verify.
+pub mod db;
 
 // Stage 5: slot features → predicted expressive parameters.
 pub mod model;
