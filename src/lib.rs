@@ -15,5 +15,8 @@ pub mod audio;
 // Stage 2: clip → pitch contour (Praat To Pitch (ac)).
 pub mod pitch;
 
+// Stage 3: clip segments → GeMAPS / eGeMAPS features (openSMILE-compatible).
+pub mod gemaps;
+
 // Offline: stroke intervals in motion capture.
 pub mod segment;
