@@ -214,6 +214,8 @@ pub struct Extractor {
 struct Raw {
     n20: usize,
     n60: usize,
+    /// Frames of the 60 ms path the reference's functionals do not see (end of input).
+    f0_tail: usize,
     // 20 ms path (n20 frames).
     spec: Vec<SpectralFrame>,
     formants: Vec<Formants>,
@@ -392,6 +394,7 @@ impl Extractor {
         }
         let smoothed = viterbi_smooth(&cands);
         let f0: Vec<f64> = smoothed
+            .frames
             .iter()
             .zip(&e60)
             .map(|(&(f, _), &e)| {
@@ -426,6 +429,7 @@ impl Extractor {
         Raw {
             n20,
             n60,
+            f0_tail: smoothed.pending_at_end,
             spec,
             formants,
             energy,
@@ -439,8 +443,10 @@ impl Extractor {
     fn functionals(&self, raw: &Raw) -> Vec<f64> {
         let e = self.set == FeatureSet::Egemaps;
         let mut out = Vec::with_capacity(self.set.names().len());
-        // The reference's functionals see one frame fewer of the 60 ms path (spec §B.6).
-        let m = raw.n60.saturating_sub(1);
+        // The reference's functionals miss the 60 ms-path frames that its pitch smoother only
+        // decides when it flushes at the end of input (spec §B.6: usually 1, 2 when voicing runs
+        // to the end); this reproduces its frame counts exactly.
+        let m = raw.n60.saturating_sub(raw.f0_tail.max(1));
         let voiced: Vec<bool> = raw.semitone.iter().map(|&s| s > 1e-6).collect();
         let mut sm = Vec::new();
         let mut nzv = Vec::new();

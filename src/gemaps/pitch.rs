@@ -380,13 +380,25 @@ fn local_cost(state: usize, c: &Candidates) -> f64 {
     }
 }
 
+/// Output of the pitch smoother.
+pub struct Smoothed {
+    /// (F0 Hz, voicing) per frame.
+    pub frames: Vec<(f32, f32)>,
+    /// Frames still undecided when the input ended (decided by the final flush). openSMILE's
+    /// functionals see exactly this many frames fewer of the 60 ms path (spec §B.6).
+    pub pending_at_end: usize,
+}
+
 /// openSMILE's pitch smoother: a 7-state incremental Viterbi with a 40-frame buffer and its
-/// global `lastChange` transition memory. Returns (F0 Hz, voicing) per frame.
-pub fn viterbi_smooth(cands: &[Candidates]) -> Vec<(f32, f32)> {
+/// global `lastChange` transition memory.
+pub fn viterbi_smooth(cands: &[Candidates]) -> Smoothed {
     let n = cands.len();
     let mut out = vec![(0f32, 0f32); n];
     if n == 0 {
-        return out;
+        return Smoothed {
+            frames: out,
+            pending_at_end: 0,
+        };
     }
     let mut back = vec![[0u8; N_STATES]; n];
     let mut best = vec![0u8; n];
@@ -465,6 +477,7 @@ pub fn viterbi_smooth(cands: &[Candidates]) -> Vec<(f32, f32)> {
         }
     }
     let min_state = argmin(&cost);
+    let pending = (n as isize - 1 - conv).max(0) as usize;
     for f in ((conv + 1) as usize)..n {
         best[f] = trace(&back, n - 1, min_state, f) as u8;
     }
@@ -477,7 +490,10 @@ pub fn viterbi_smooth(cands: &[Candidates]) -> Vec<(f32, f32)> {
             (0.0, c.voicing[0])
         };
     }
-    out
+    Smoothed {
+        frames: out,
+        pending_at_end: pending,
+    }
 }
 
 fn argmin(cost: &[f64; N_STATES]) -> usize {
@@ -544,7 +560,7 @@ mod tests {
         let voiced = tone_candidates(150.0);
         let mut seq = vec![voiced; 30];
         seq.extend(vec![Candidates::default(); 30]);
-        let out = viterbi_smooth(&seq);
+        let out = viterbi_smooth(&seq).frames;
         assert!(
             out[..28]
                 .iter()
