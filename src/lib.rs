@@ -19,6 +19,9 @@ pub mod pitch;
 // Stage 3: pitch contour → gesture slots (peaks, windows, room).
 pub mod timing;
 
+// Stage 4: slot windows → GeMAPS / eGeMAPS features (openSMILE-compatible).
+pub mod gemaps;
+
 // Offline: stroke intervals in motion capture.
 pub mod segment;
 
