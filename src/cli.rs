@@ -13,6 +13,8 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::matching::MatchMode;
+use crate::pipeline::{Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::timing::{self, PeakSettings};
 
@@ -29,6 +31,8 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole pipeline offline: speech in, BVH animation (and optionally the Schedule JSON) out.
+    Generate(GenerateArgs),
     /// Pitch contour (Praat To Pitch (ac), default settings) as CSV `time,f0` (0 = unvoiced).
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
@@ -91,6 +95,137 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
+/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters).
+#[derive(Debug, Args)]
+pub struct TuningArgs {
+    #[command(flatten)]
+    peaks: PeakArgs,
+    /// How strokes are scored: weighted ranks (the paper's) or weighted distances.
+    #[arg(long, value_enum, default_value_t = MatchModeArg::Rank)]
+    match_mode: MatchModeArg,
+    /// Only strokes of this speaker of the database.
+    #[arg(long)]
+    speaker: Option<String>,
+    /// Multiplier of the predicted velocity before the search (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_velocity: f64,
+    /// Multiplier of the predicted acceleration (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_acceleration: f64,
+    /// Multiplier of the predicted size (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_size: f64,
+    /// Multiplier of the predicted arm swivel (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_swivel: f64,
+    /// Multiplier of the predicted hand opening (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_hand_opening: f64,
+    /// Never use a stroke twice in one animation.
+    #[arg(long)]
+    no_repeat: bool,
+    /// Frame rate of the animation (1–240); the database's by default.
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Seed for an alternative take (a seeded choice among feasible candidates).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+/// `--match-mode` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum MatchModeArg {
+    Rank,
+    Distance,
+}
+
+impl TuningArgs {
+    /// The request these flags describe, validated.
+    ///
+    /// # Errors
+    /// A setting out of range, as an input failure naming the flag.
+    pub fn request(&self, max_audio_s: f64) -> Result<GenerateRequest, Failure> {
+        let request = GenerateRequest {
+            peak_prominence: self.peaks.peak_prominence,
+            peak_min_distance_s: self.peaks.peak_min_distance_s,
+            match_mode: match self.match_mode {
+                MatchModeArg::Rank => MatchMode::Rank,
+                MatchModeArg::Distance => MatchMode::Distance,
+            },
+            speaker: self.speaker.clone(),
+            scale: [
+                self.scale_velocity,
+                self.scale_acceleration,
+                self.scale_size,
+                self.scale_swivel,
+                self.scale_hand_opening,
+            ],
+            no_repeat: self.no_repeat,
+            fps: self.fps,
+            seed: self.seed,
+            max_audio_s,
+        };
+        request.validate().map_err(|e| match e {
+            PipelineError::InvalidParameter { name, message } => {
+                Failure::Input(anyhow::anyhow!("--{}: {message}", name.replace('_', "-")))
+            }
+            other => Failure::input(other),
+        })?;
+        Ok(request)
+    }
+}
+
+#[derive(Debug, Args)]
+struct GenerateArgs {
+    #[command(flatten)]
+    input: AudioInput,
+    /// Write the BVH here (atomically) instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Also write the Schedule JSON here.
+    #[arg(long)]
+    schedule: Option<PathBuf>,
+    /// The gesture database.
+    #[arg(long, default_value = "db/default.egdb")]
+    db: PathBuf,
+    /// The speech→parameter model.
+    #[arg(long, default_value = "models/prior.json")]
+    model: PathBuf,
+    #[command(flatten)]
+    tuning: TuningArgs,
+}
+
+fn generate(args: &GenerateArgs) -> Result<(), Failure> {
+    let request = args.tuning.request(args.input.max_audio_s)?;
+    let engine = Engine::load(&args.db, &args.model).map_err(Failure::input)?;
+    tracing::info!(
+        model = engine.model().description.as_str(),
+        kind = ?engine.model().kind,
+        "model {}",
+        args.model.display()
+    );
+    let clip = load_clip(&args.input.audio, args.input.max_audio_s)?;
+    let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
+        PipelineError::Internal(message) => Failure::Internal(anyhow::anyhow!(message)),
+        other => Failure::input(other),
+    })?;
+    for warning in &schedule.warnings {
+        tracing::warn!(code = warning.code, "{}", warning.message);
+    }
+    tracing::info!(
+        gestures = schedule.gestures.len(),
+        frames = motion.frames(),
+        fps = schedule.fps,
+        model_kind = schedule.model.kind.as_str(),
+        "generated"
+    );
+    let bvh = crate::motion::bvh::write(&motion).map_err(Failure::internal)?;
+    if let Some(path) = &args.schedule {
+        write_json(Some(path), &schedule)?;
+    }
+    write_output(args.output.as_deref(), bvh.as_bytes())
+}
+
 /// How a command failed; decides the exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -135,6 +270,7 @@ pub fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
+        Command::Generate(args) => generate(&args),
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
     }

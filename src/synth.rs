@@ -52,7 +52,7 @@ pub struct Phases {
 }
 
 /// Preparations, transitions and retractions for strokes in time order (non-overlapping),
-/// timed at stroke-matched speed.
+/// timed at stroke-matched speed. The first preparation may start before 0 s.
 pub fn plan_phases(strokes: &[StrokeTiming], audio_duration_s: f64) -> Vec<Phases> {
     let need =
         |distance: f64, speed: f64, (lo, hi): (f64, f64)| (distance / speed.max(0.2)).clamp(lo, hi);
@@ -60,9 +60,11 @@ pub fn plan_phases(strokes: &[StrokeTiming], audio_duration_s: f64) -> Vec<Phase
     for (i, s) in strokes.iter().enumerate() {
         let prep_need = need(s.from_rest_m, s.speed_m_s, PREPARATION_S);
         let (preparation, from) = match i.checked_sub(1).map(|j| (j, &strokes[j])) {
+            // A first stroke close to the start keeps its full preparation, begun before the
+            // audio: the animation then opens mid-preparation instead of jumping to the stroke.
             None => (
                 Interval {
-                    start_s: (s.stroke.start_s - prep_need).max(0.0),
+                    start_s: s.stroke.start_s - prep_need,
                     end_s: s.stroke.start_s,
                 },
                 PreparationFrom::Rest,
