@@ -570,12 +570,13 @@ impl<D: AsRef<[u8]>> Engine<D> {
     }
 
     /// Channel values from per-joint rotations; positions from the rest pose.
-    fn to_motion(&self, poses: &[Vec<DQuat>], fps: f64) -> Result<Motion, PipelineError> {
+    fn to_motion(&self, poses: &[DQuat], fps: f64) -> Result<Motion, PipelineError> {
         let skeleton = self.db.skeleton();
         let rest = &self.db.meta().rest_pose.values;
         let channels = skeleton.channel_count();
-        let mut values = Vec::with_capacity(poses.len() * channels);
-        for pose in poses {
+        let joints = self.rig.rest.len();
+        let mut values = Vec::with_capacity(poses.len() / joints * channels);
+        for pose in poses.chunks_exact(joints) {
             let start = values.len();
             values.extend_from_slice(rest);
             let frame = &mut values[start..start + channels];

@@ -189,7 +189,8 @@ pub struct Rig {
     pub sway_joints: Vec<usize>,
 }
 
-/// Renders `frames` output frames at `fps` (frame k at k / fps): `out[k][joint]`.
+/// Renders `frames` output frames at `fps` (frame k at k / fps), frame-major:
+/// `out[k · joints + joint]` with `joints = rig.rest.len()`.
 ///
 /// # Panics
 /// If `strokes` and `phases` differ in length or a stroke has no frames (contract violations).
@@ -200,21 +201,39 @@ pub fn synthesize(
     fps: f64,
     frames: usize,
     sway: &Sway,
-) -> Vec<Vec<DQuat>> {
+) -> Vec<DQuat> {
+    let mut out = vec![DQuat::IDENTITY; frames * rig.rest.len()];
+    synthesize_into(rig, strokes, phases, fps, sway, &mut out);
+    out
+}
+
+/// [`synthesize`] into a caller-provided buffer of whole frames (no allocation per frame).
+///
+/// # Panics
+/// As [`synthesize`], and if `out` does not hold whole frames.
+pub fn synthesize_into(
+    rig: &Rig,
+    strokes: &[StrokeMotion],
+    phases: &[Phases],
+    fps: f64,
+    sway: &Sway,
+    out: &mut [DQuat],
+) {
     assert_eq!(strokes.len(), phases.len(), "one phase plan per stroke");
     assert!(
         strokes.iter().all(|s| !s.frames.is_empty()),
         "strokes have frames"
     );
+    let joints = rig.rest.len();
+    assert!(joints > 0 && out.len() % joints == 0, "whole frames");
     let oscillators = sway_oscillators(rig.sway_joints.len(), sway);
-    let mut out = Vec::with_capacity(frames);
+    let angle = sway.amplitude_deg.to_radians();
     let mut cursor = 0usize;
-    for k in 0..frames {
+    for (k, pose) in out.chunks_exact_mut(joints).enumerate() {
         let t = k as f64 / fps;
-        let mut pose = rig.rest.clone();
+        pose.copy_from_slice(&rig.rest);
         for (s, &joint) in rig.sway_joints.iter().enumerate() {
             let [(fa, pa), (fb, pb)] = oscillators[s];
-            let angle = sway.amplitude_deg.to_radians();
             let axis = DVec3::new(
                 angle * (std::f64::consts::TAU * fa * t + pa).sin(),
                 0.5 * angle * (std::f64::consts::TAU * fb * t + pb).sin(),
@@ -231,11 +250,9 @@ pub fn synthesize(
             .find(|&g| phases[g].preparation.start_s <= t)
             .filter(|&g| t <= phase_end(&phases[g]))
         {
-            arm_pose(rig, strokes, phases, g, t, &mut pose);
+            arm_pose(rig, strokes, phases, g, t, pose);
         }
-        out.push(pose);
     }
-    out
 }
 
 fn phase_end(p: &Phases) -> f64 {
@@ -423,7 +440,7 @@ mod tests {
         // (a velocity jump at a boundary) shows in full, whatever the rate.
         let fps = 480.0;
         let frames = synthesize(&rig, &strokes, &phases, fps, 1920, &Sway::default());
-        let angles: Vec<f64> = frames.iter().map(|f| angle_z(f[0])).collect();
+        let angles: Vec<f64> = frames.iter().map(|&q| angle_z(q)).collect();
         let velocity: Vec<f64> = angles.windows(2).map(|w| (w[1] - w[0]) * fps).collect();
         let max_speed = velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(max_speed < 600.0, "peak speed {max_speed}°/s");
@@ -465,7 +482,7 @@ mod tests {
             },
         );
         assert_ne!(a, c);
-        for frame in &a {
+        for frame in a.chunks_exact(2) {
             assert_eq!(frame[0], DQuat::IDENTITY);
             assert!(frame[1].angle_between(DQuat::IDENTITY).to_degrees() < 2.5);
         }

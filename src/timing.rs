@@ -464,4 +464,51 @@ mod tests {
         assert!(frames.contains(&50));
         assert!(!frames.contains(&160));
     }
+
+    mod placement {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(400))]
+
+            /// Sequential placement as the pipeline does it: each stroke takes any duration up to
+            /// the slot's L_max given the previous stroke's real end.
+            #[test]
+            fn placed_strokes_never_overlap_and_stay_in_their_room(
+                gaps in proptest::collection::vec(0.05f64..4.0, 1..30),
+                fractions in proptest::collection::vec(0.0f64..=1.0, 30),
+                tail in 0.0f64..3.0,
+            ) {
+                let mut times = Vec::new();
+                let mut t = 0.0;
+                for g in &gaps {
+                    t += g;
+                    times.push(t);
+                }
+                let duration = t + tail;
+                let slots = slots_at_peaks(&times, duration);
+                let mut previous_end: Option<f64> = None;
+                for (k, slot) in slots.iter().enumerate() {
+                    prop_assert!(slot.window.start_s >= 0.0 && slot.window.end_s <= duration);
+                    prop_assert!(slot.window.start_s <= slot.pitch_peak_s);
+                    prop_assert!(slot.pitch_peak_s <= slot.window.end_s);
+                    let room = stroke_room(slot.pitch_peak_s, previous_end, slot.next_peak_s, duration);
+                    let l_max = max_stroke_s(slot.window_length_s, slot.pitch_peak_s, room);
+                    prop_assert!(l_max <= slot.window_length_s + 1e-12);
+                    if l_max < 0.2 {
+                        continue; // dropped, as the pipeline drops it
+                    }
+                    let stroke = place_stroke(slot.pitch_peak_s, 0.2 + fractions[k] * (l_max - 0.2));
+                    prop_assert!(stroke.start_s >= room.start_s - 1e-9);
+                    prop_assert!(stroke.end_s <= room.end_s + 1e-9);
+                    prop_assert!(stroke.start_s >= 0.0 - 1e-9 && stroke.end_s <= duration + 1e-9);
+                    if let Some(e) = previous_end {
+                        prop_assert!(stroke.start_s >= e + MIN_STROKE_GAP_S - 1e-9);
+                    }
+                    previous_end = Some(stroke.end_s);
+                }
+            }
+        }
+    }
 }
