@@ -101,16 +101,20 @@ pub struct Candidate {
 /// Plans a table's searches: scratch space sized once, reused by every query.
 #[derive(Debug)]
 pub struct Matcher {
-    histogram: Vec<u32>,
+    histograms: [Vec<u32>; 5],
     rank_of_level: [Vec<u32>; 5],
-    eligible: Vec<u32>,
+    /// The filtered strokes of the current query with their grid levels ([`UNKNOWN`] for NaN).
+    eligible: Vec<(u32, [u16; 5])>,
 }
+
+/// Grid level of an unknown value.
+const UNKNOWN: u16 = u16::MAX;
 
 impl Matcher {
     /// Scratch for tables of up to `strokes` rows (it grows if a larger one comes).
     pub fn new(strokes: usize) -> Self {
         Self {
-            histogram: vec![0; RANK_LEVELS],
+            histograms: std::array::from_fn(|_| vec![0; RANK_LEVELS]),
             rank_of_level: std::array::from_fn(|_| vec![0; RANK_LEVELS]),
             eligible: Vec::with_capacity(strokes),
         }
@@ -126,34 +130,52 @@ impl Matcher {
     ) {
         out.clear();
         self.eligible.clear();
-        let max_duration = query.max_duration_s;
+        self.histograms.iter_mut().for_each(|h| h.fill(0));
+        // One pass: filter, and put each stroke's values on the grid (counting them per level).
         for g in 0..table.len() {
             let duration = f64::from(table.duration_s[g]);
             let used = query.used.get(g).copied().unwrap_or(false);
-            if (MIN_STROKE_S..=max_duration).contains(&duration)
-                && query.speaker.is_none_or(|s| table.speaker[g] == s)
-                && !(query.no_repeat && used)
+            if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
+                || query.speaker.is_some_and(|s| table.speaker[g] != s)
+                || (query.no_repeat && used)
             {
-                self.eligible.push(g as u32);
+                continue;
             }
+            let mut levels = [UNKNOWN; 5];
+            for (p, l) in levels.iter_mut().enumerate() {
+                let v = table.normalized[p][g];
+                if !v.is_nan() {
+                    *l = level(v);
+                    self.histograms[p][usize::from(*l)] += 1;
+                }
+            }
+            self.eligible.push((g as u32, levels));
         }
         if query.mode == MatchMode::Rank {
-            self.plan_ranks(table, &query.target);
+            for (p, &q) in query.target.iter().enumerate() {
+                rank_levels(
+                    &self.histograms[p],
+                    target_level(q),
+                    &mut self.rank_of_level[p],
+                );
+            }
         }
         let total_weight: f64 = WEIGHTS.iter().sum();
-        for &g in &self.eligible {
+        for &(g, levels) in &self.eligible {
             let mut sum = 0.0;
             let mut known_weight = 0.0;
             for (p, &weight) in WEIGHTS.iter().enumerate() {
-                let v = table.normalized[p][g as usize];
-                if v.is_nan() {
+                let l = levels[p];
+                if l == UNKNOWN {
                     continue;
                 }
                 known_weight += weight;
                 sum += weight
                     * match query.mode {
-                        MatchMode::Rank => f64::from(self.rank_of_level[p][level(v)]),
-                        MatchMode::Distance => (f64::from(v) - query.target[p]).abs(),
+                        MatchMode::Rank => f64::from(self.rank_of_level[p][usize::from(l)]),
+                        MatchMode::Distance => {
+                            (f64::from(table.normalized[p][g as usize]) - query.target[p]).abs()
+                        }
                     };
             }
             if known_weight == 0.0 {
@@ -167,26 +189,12 @@ impl Matcher {
             insert_bounded(out, candidate, CANDIDATES);
         }
     }
-
-    /// Fills `rank_of_level[p]`: 1 + the number of eligible gestures on strictly closer levels.
-    fn plan_ranks(&mut self, table: &StrokeColumns<'_>, target: &[f64; 5]) {
-        for (p, &q) in target.iter().enumerate() {
-            self.histogram.fill(0);
-            let column = table.normalized[p];
-            for &g in &self.eligible {
-                let v = column[g as usize];
-                if !v.is_nan() {
-                    self.histogram[level(v)] += 1;
-                }
-            }
-            rank_levels(&self.histogram, target_level(q), &mut self.rank_of_level[p]);
-        }
-    }
 }
 
-/// The grid level of a normalised value (values are clipped to [0, 1]).
-fn level(v: f32) -> usize {
-    (f64::from(v).clamp(0.0, 1.0) * (RANK_LEVELS - 1) as f64).round() as usize
+/// The grid level of a normalised value (values are clipped to [0, 1]); the same as
+/// `round(v · (RANK_LEVELS − 1))`, without the libm call (v ≥ 0 after clipping).
+fn level(v: f32) -> u16 {
+    (f64::from(v).clamp(0.0, 1.0) * (RANK_LEVELS - 1) as f64 + 0.5) as u16
 }
 
 /// The target on the grid, unrounded: distances are `|level − target_level|`.
@@ -237,7 +245,7 @@ fn insert_bounded(out: &mut Vec<Candidate>, candidate: Candidate, k: usize) {
     // Scores are finite sums of finite terms, so the comparison is total here.
     let better =
         |a: &Candidate, b: &Candidate| (a.used, a.score, a.gesture) < (b.used, b.score, b.gesture);
-    if out.len() == k && !out.last().is_some_and(|worst| better(&candidate, worst)) {
+    if out.len() == k && out.last().is_some_and(|worst| !better(&candidate, worst)) {
         return;
     }
     let at = out.partition_point(|c| better(c, &candidate));

@@ -1,0 +1,103 @@
+//! Matching and the whole pipeline: one rank query on tables of 23,700 and 1,000,000 strokes
+//! (synthetic parameters), and `Engine::run` on 60 s and 300 s of speech with the default
+//! database and model. Run with `cargo bench --bench pipeline`.
+
+use std::hint::black_box;
+use std::path::Path;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use expressgesture::audio::{DecodeLimits, decode_file};
+use expressgesture::matching::{MatchMode, Matcher, Query, StrokeColumns};
+use expressgesture::pipeline::{Engine, GenerateRequest};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+struct Table {
+    normalized: [Vec<f32>; 5],
+    duration_s: Vec<f32>,
+    speaker: Vec<u32>,
+}
+
+fn table(n: usize) -> Table {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    Table {
+        normalized: std::array::from_fn(|p| {
+            (0..n)
+                .map(|_| {
+                    if p == 4 {
+                        f32::NAN
+                    } else {
+                        rng.random::<f32>()
+                    }
+                })
+                .collect()
+        }),
+        duration_s: (0..n).map(|_| 0.3 + 1.2 * rng.random::<f32>()).collect(),
+        speaker: vec![0; n],
+    }
+}
+
+fn query(c: &mut Criterion) {
+    let mut group = c.benchmark_group("rank_query");
+    for n in [23_700usize, 1_000_000] {
+        let t = table(n);
+        let columns = StrokeColumns {
+            normalized: std::array::from_fn(|p| t.normalized[p].as_slice()),
+            duration_s: &t.duration_s,
+            speaker: &t.speaker,
+        };
+        let used = vec![false; n];
+        let mut matcher = Matcher::new(n);
+        let mut out = Vec::new();
+        let mut k = 0u32;
+        group.bench_function(format!("{n}_strokes"), |b| {
+            b.iter(|| {
+                k = k.wrapping_add(1);
+                let q = (k % 97) as f64 / 97.0;
+                let query = Query {
+                    target: [q, 1.0 - q, 0.5, q * 0.5, 0.5],
+                    max_duration_s: 1.2,
+                    speaker: None,
+                    used: &used,
+                    no_repeat: false,
+                    mode: MatchMode::Rank,
+                };
+                matcher.candidates(&columns, &query, &mut out);
+                black_box(out.len())
+            })
+        });
+    }
+    group.finish();
+}
+
+fn generate(c: &mut Criterion) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let engine = Engine::load(
+        &root.join("db/default.egdb"),
+        &root.join("models/prior.json"),
+    )
+    .expect("the default database and model load");
+    let mut group = c.benchmark_group("generate");
+    group.sample_size(10);
+    for seconds in [60, 300] {
+        let path = root.join(format!(
+            "../shared/reference/samples/speech_{seconds}s_16k.wav"
+        ));
+        if !path.exists() {
+            eprintln!(
+                "skipped generate/{seconds}s: {} not present",
+                path.display()
+            );
+            continue;
+        }
+        let clip = decode_file(&path, &DecodeLimits::default()).expect("sample decodes");
+        let request = GenerateRequest::default();
+        group.bench_function(format!("{seconds}s"), |b| {
+            b.iter(|| black_box(engine.run(&clip, &request).expect("runs").1.frames()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, query, generate);
+criterion_main!(benches);
