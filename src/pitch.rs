@@ -893,38 +893,113 @@ fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
     }
     let left = midright - depth;
     let right = midleft + depth;
-    // Left half: samples midleft down to left; the raised-cosine window spans x − left + 1.
-    let left_sum = sinc_half(
-        y[left - 1..midleft].iter().rev(),
-        x - midleft_f,
-        x - left as f64 + 1.0,
-    );
-    let right_sum = sinc_half(
-        y[midright - 1..right].iter(),
+    let d = x - midleft_f;
+    let sin_pi_d = (PI * d).sin();
+    sinc_sum(
+        &y[left - 1..midleft],
+        &y[midright - 1..right],
+        d,
         midright as f64 - x,
-        right as f64 - x + 1.0,
-    );
-    left_sum + right_sum
+        sin_pi_d,
+    )
 }
 
-/// One side of the windowed sinc sum: samples at distances `d, d + 1, …` from x, with the window
-/// `0.5 + 0.5·cos(π·distance / width)`. The cosines advance by rotation (no `cos` per term).
-fn sinc_half<'a>(samples: impl Iterator<Item = &'a f64>, d: f64, width: f64) -> f64 {
-    let mut a = PI * d;
-    let mut half_sin_a = 0.5 * a.sin();
-    let step = PI / width;
-    let (mut s, mut c) = (a / width).sin_cos();
-    let (step_s, step_c) = step.sin_cos();
-    let mut sum = 0.0;
-    for &v in samples {
-        sum += v * (half_sin_a / a * (1.0 + c));
-        a += PI;
-        half_sin_a = -half_sin_a;
-        let next_c = c * step_c - s * step_s;
-        s = s * step_c + c * step_s;
-        c = next_c;
+/// The windowed sinc sum of spec §A.6 (Praat ≤ 6.4.22 window) for depth D = `left.len()` =
+/// `right.len()`: `left` holds the D samples up to x in array order (nearest last), `right` the
+/// D samples after x (nearest first); the nearest ones lie at distances `d_left` and `d_right`.
+/// A sample m places from the nearest on its side contributes
+/// `y·(−1)^m·sin(πd)/(π(d + m))·(0.5 + 0.5·cos(π(d + m)/(d + D)))` (`sin(πd)` is the same on
+/// both sides since d_left + d_right = 1).
+///
+/// This is the hot loop of the tracker (Brent evaluates it ~40 times per frame), written for
+/// speed without changing the result beyond rounding: four lanes per side advance their window
+/// cosines by rotation from the farthest sample (angle π − step), so there is no `cos` per term
+/// and no long dependency chain, and each lane keeps one sign because m steps by 4.
+fn sinc_sum(left: &[f64], right: &[f64], d_left: f64, d_right: f64, sin_pi_d: f64) -> f64 {
+    let depth = left.len();
+    debug_assert_eq!(depth, right.len());
+    if depth == 0 {
+        return 0.0;
     }
-    sum
+    let mut l = SideLanes::new(d_left, depth);
+    let mut chunks = left.chunks_exact(4);
+    for chunk in chunks.by_ref() {
+        l.add([chunk[0], chunk[1], chunk[2], chunk[3]]);
+    }
+    l.finish(chunks.remainder().iter());
+    let mut r = SideLanes::new(d_right, depth);
+    let mut chunks = right.rchunks_exact(4);
+    for chunk in chunks.by_ref() {
+        r.add([chunk[3], chunk[2], chunk[1], chunk[0]]);
+    }
+    r.finish(chunks.remainder().iter().rev());
+    let sign_far = if (depth - 1).is_multiple_of(2) {
+        1.0
+    } else {
+        -1.0
+    };
+    sign_far * (l.alternating_sum() + r.alternating_sum()) * (0.5 * sin_pi_d) / PI
+}
+
+/// Four lanes of one side of [`sinc_sum`], lane k on the samples k, k + 4, … counted from the
+/// farthest: partial sums, window cosines and sines, distances, and the rotation by 4 steps.
+struct SideLanes {
+    acc: [f64; 4],
+    c: [f64; 4],
+    s: [f64; 4],
+    u: [f64; 4],
+    c4: f64,
+    s4: f64,
+}
+
+impl SideLanes {
+    fn new(d: f64, depth: usize) -> Self {
+        let (step_s, step_c) = (PI / (d + depth as f64)).sin_cos();
+        let (mut c, mut s) = ([0.0f64; 4], [0.0f64; 4]);
+        // The farthest sample sits at angle π − step; each nearer one a step (rotation by −step)
+        // lower.
+        (c[0], s[0]) = (-step_c, step_s);
+        for k in 1..4 {
+            c[k] = c[k - 1] * step_c + s[k - 1] * step_s;
+            s[k] = s[k - 1] * step_c - c[k - 1] * step_s;
+        }
+        let (c2, s2) = (step_c * step_c - step_s * step_s, 2.0 * step_s * step_c);
+        let u0 = d + (depth - 1) as f64;
+        Self {
+            acc: [0.0; 4],
+            c,
+            s,
+            u: [u0, u0 - 1.0, u0 - 2.0, u0 - 3.0],
+            c4: c2 * c2 - s2 * s2,
+            s4: 2.0 * s2 * c2,
+        }
+    }
+
+    /// Adds the next four samples (farthest first), one per lane, and moves every lane four
+    /// samples nearer.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane k of five arrays: indexing reads clearest
+    fn add(&mut self, v: [f64; 4]) {
+        for k in 0..4 {
+            self.acc[k] += v[k] * (1.0 + self.c[k]) / self.u[k];
+            let next_c = self.c[k] * self.c4 + self.s[k] * self.s4;
+            self.s[k] = self.s[k] * self.c4 - self.c[k] * self.s4;
+            self.c[k] = next_c;
+            self.u[k] -= 4.0;
+        }
+    }
+
+    /// Adds the last (fewer than four) samples.
+    fn finish<'a>(&mut self, rest: impl Iterator<Item = &'a f64>) {
+        for (k, &v) in rest.enumerate() {
+            self.acc[k] += v * (1.0 + self.c[k]) / self.u[k];
+        }
+    }
+
+    /// Σ (−1)^k acc[k]: the lanes' signs relative to the farthest sample.
+    fn alternating_sum(&self) -> f64 {
+        (self.acc[0] - self.acc[1]) + (self.acc[2] - self.acc[3])
+    }
 }
 
 /// Praat's `NUMimproveMaximum` with sinc interpolation: Brent's method on the interpolated `y`
