@@ -15,5 +15,26 @@ pub mod audio;
 // Stage 2: clip → pitch contour (Praat To Pitch (ac)).
 pub mod pitch;
 
+// Stage 3: pitch contour → gesture slots (peaks, windows, room).
+pub mod timing;
+
 // Offline: stroke intervals in motion capture.
 pub mod segment;
+
+// Stage 5: slot features → predicted expressive parameters.
+pub mod model;
+
+// Stage 6: predicted parameters → database strokes (rank search, transition choice).
+pub mod matching;
+
+// Stage 7: placed strokes → continuous animation (preparations, retractions, idle sway).
+pub mod synth;
+
+// Output: the Schedule JSON.
+pub mod schedule;
+
+// The whole pipeline, shared by the command line and the server.
+pub mod pipeline;
+
+// Front end: the command line.
+pub mod cli;
