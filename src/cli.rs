@@ -33,6 +33,72 @@ enum Command {
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
     Timing(TimingArgs),
+    /// The gesture database: build one from motion capture, inspect it, verify it.
+    #[command(subcommand)]
+    Db(DbCommand),
+}
+
+#[derive(Debug, Subcommand)]
+enum DbCommand {
+    /// BVH files or folders + stroke intervals → a table file (*.egdb).
+    Build(DbBuildArgs),
+    /// Counts, skeleton, fps, parameter statistics, sources and licences.
+    Inspect(DbInspectArgs),
+    /// Full integrity check (every checksum); exit 2 naming the failure.
+    Verify(DbVerifyArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("stroke_source").required(true).args(["strokes", "auto_strokes"])))]
+struct DbBuildArgs {
+    /// BVH files, or folders searched recursively for *.bvh; one skeleton for all.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Stroke intervals: an annotation CSV `file,start_s,end_s[,hand,speaker,label]` (`file`
+    /// relative to the CSV's folder), an ELAN .eaf (with --eaf-tier), or for a single BVH the
+    /// output of `segment`.
+    #[arg(long, value_name = "FILE")]
+    strokes: Option<PathBuf>,
+    /// Find strokes automatically in every input (as `segment` does).
+    #[arg(long)]
+    auto_strokes: bool,
+    /// The ELAN tier holding the strokes (for an .eaf --strokes file).
+    #[arg(long, value_name = "NAME")]
+    eaf_tier: Option<String>,
+    /// Speaker name for strokes whose annotation names none.
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    speaker: String,
+    /// JSON joint-name map overriding the default joint names, unit and up axis.
+    #[arg(long, value_name = "FILE")]
+    joint_map: Option<PathBuf>,
+    /// Licence text recorded for every source (default: the first line of a LICENSE* file
+    /// next to each source, or up to three folders above it).
+    #[arg(long, value_name = "TEXT")]
+    license: Option<String>,
+    /// Context stored before and after each stroke's motion, in seconds.
+    #[arg(long, default_value_t = 0.2)]
+    context_s: f64,
+    /// The table file to write (atomically).
+    #[arg(short, long, value_name = "OUT.egdb")]
+    output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct DbInspectArgs {
+    /// The table file.
+    file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// List every gesture (id, source, frames, hand, speaker, raw and normalised parameters).
+    #[arg(long)]
+    gestures: bool,
+}
+
+#[derive(Debug, Args)]
+struct DbVerifyArgs {
+    /// The table file.
+    file: PathBuf,
 }
 
 /// An audio file argument with its decoding limit.
@@ -137,6 +203,9 @@ fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
+        Command::Db(DbCommand::Build(args)) => db_build(&args),
+        Command::Db(DbCommand::Inspect(args)) => db_inspect(&args),
+        Command::Db(DbCommand::Verify(args)) => db_verify(&args),
     }
 }
 
@@ -190,6 +259,200 @@ pub fn load_clip(path: &Path, max_audio_s: f64) -> Result<Clip, Failure> {
         "decoded audio"
     );
     Ok(clip)
+}
+
+fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
+    use crate::db::ingest::{self, BuildSettings};
+    if !(args.context_s.is_finite() && (0.0..=5.0).contains(&args.context_s)) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--context-s: expected 0 to 5 seconds, found {}",
+            args.context_s
+        )));
+    }
+    let joint_map = match &args.joint_map {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))
+                .map_err(Failure::Input)?;
+            crate::motion::JointMap::from_json(&text)
+                .with_context(|| p.display().to_string())
+                .map_err(Failure::Input)?
+        }
+        None => crate::motion::JointMap::default(),
+    };
+    let files = ingest::collect_inputs(&args.inputs).map_err(Failure::input)?;
+    let bar = indicatif::ProgressBar::new(files.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} BVH files {msg}")
+            .map_err(Failure::internal)?,
+    );
+    let sources = ingest::load_sources(&files, &joint_map, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let sources = sources.map_err(Failure::input)?;
+    let (strokes, origin) = match (&args.strokes, args.auto_strokes) {
+        (Some(path), _) => {
+            let eaf = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("eaf"));
+            let annotations = if eaf {
+                let tier = args.eaf_tier.as_deref().ok_or_else(|| {
+                    Failure::input(anyhow::anyhow!(
+                        "{} is an ELAN file: name the tier with --eaf-tier NAME",
+                        path.display()
+                    ))
+                })?;
+                crate::segment::read_eaf(path, tier)
+            } else {
+                crate::segment::read_annotation_csv(path)
+            }
+            .map_err(Failure::input)?;
+            let strokes =
+                ingest::strokes_from_annotations(&sources, &annotations).map_err(Failure::input)?;
+            (
+                strokes,
+                serde_json::json!({"strokes": path.display().to_string(), "eaf_tier": args.eaf_tier}),
+            )
+        }
+        (None, _) => {
+            let settings = crate::segment::AutoStrokeSettings::default();
+            (
+                ingest::auto_strokes(&sources, &settings),
+                serde_json::json!({"strokes": "auto (segment::auto_strokes, default settings)"}),
+            )
+        }
+    };
+    let settings = BuildSettings {
+        speaker: args.speaker.clone(),
+        license: args.license.clone(),
+        context_s: args.context_s,
+        info: serde_json::json!({
+            "stroke_source": origin,
+            "joint_map": joint_map,
+            "speaker": args.speaker,
+        }),
+    };
+    let (bytes, report) = ingest::build(&sources, &strokes, &settings).map_err(Failure::input)?;
+    for why in &report.skipped {
+        tracing::warn!("stroke skipped: {why}");
+    }
+    write_output(Some(&args.output), &bytes)?;
+    eprintln!(
+        "wrote {}: {} gestures from {} BVH files ({} intervals skipped)",
+        args.output.display(),
+        report.strokes,
+        sources.len(),
+        report.skipped.len()
+    );
+    Ok(())
+}
+
+fn open_db(path: &Path) -> Result<crate::db::GestureDb<memmap2::Mmap>, Failure> {
+    crate::db::open_mmap(path)
+        .with_context(|| path.display().to_string())
+        .map_err(Failure::Input)
+}
+
+fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
+    let db = open_db(&args.file)?;
+    let gestures = if args.gestures {
+        (0..db.len())
+            .map(|i| db.gesture(i))
+            .collect::<Result<Vec<_>, _>>()
+            .with_context(|| args.file.display().to_string())
+            .map_err(Failure::Input)?
+    } else {
+        Vec::new()
+    };
+    let summary = db.summary();
+    if args.json {
+        #[derive(Serialize)]
+        struct Inspect<'a> {
+            id: String,
+            #[serde(flatten)]
+            summary: &'a crate::db::Summary,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            gestures: Option<&'a [crate::db::GestureEntry]>,
+        }
+        let value = Inspect {
+            id: db.content_id(),
+            summary: &summary,
+            gestures: args.gestures.then_some(gestures.as_slice()),
+        };
+        return write_json(None, &value);
+    }
+    let mut out = String::new();
+    let _ = writeln!(out, "{}", args.file.display());
+    let _ = writeln!(out, "  id          {}", db.content_id());
+    let _ = writeln!(out, "  format      version {}", summary.format_version);
+    let _ = writeln!(
+        out,
+        "  gestures    {} ({} left, {} right), {} motion frames stored",
+        summary.gesture_count,
+        summary.hands[0].gestures,
+        summary.hands[1].gestures,
+        summary.motion_frames
+    );
+    let _ = writeln!(
+        out,
+        "  duration    {:.3} / {:.3} / {:.3} s (min / median / max)",
+        summary.duration_s[0], summary.duration_s[1], summary.duration_s[2]
+    );
+    let _ = writeln!(
+        out,
+        "  skeleton    {} joints, {} end sites, root {}, unit {:?}",
+        summary.joints.len(),
+        summary.end_sites,
+        summary.joints.first().map_or("", String::as_str),
+        summary.unit
+    );
+    let _ = writeln!(out, "  fps         {}", summary.fps);
+    let _ = writeln!(out, "  v_max       {:.3} m/s", summary.v_max_m_s);
+    let _ = writeln!(out, "  parameters  (min / p01 / median / p99 / max, mean)");
+    for p in &summary.parameter_stats {
+        let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
+        if p.known {
+            let _ = writeln!(
+                out,
+                "    {:<13} {} / {} / {} / {} / {}, mean {} {}",
+                p.name,
+                f(p.min),
+                f(p.p01),
+                f(p.median),
+                f(p.p99),
+                f(p.max),
+                f(p.mean),
+                p.unit
+            );
+        } else {
+            let _ = writeln!(out, "    {:<13} unknown (no values)", p.name);
+        }
+    }
+    for s in &summary.speakers {
+        let _ = writeln!(out, "  speaker     {} ({} gestures)", s.name, s.gestures);
+    }
+    let _ = writeln!(out, "  sources     {}", summary.sources.len());
+    let _ = writeln!(out, "  license     {}", summary.license);
+    for g in &gestures {
+        let _ = writeln!(
+            out,
+            "{}",
+            serde_json::to_string(g).map_err(Failure::internal)?
+        );
+    }
+    write_output(None, out.as_bytes())
+}
+
+fn db_verify(args: &DbVerifyArgs) -> Result<(), Failure> {
+    let db = open_db(&args.file)?;
+    db.verify()
+        .with_context(|| args.file.display().to_string())
+        .map_err(Failure::Input)?;
+    let out = format!(
+        "ok: {}: {} gestures, format version {}, every section checksum matches\n",
+        args.file.display(),
+        db.len(),
+        crate::db::FORMAT_VERSION
+    );
+    write_output(None, out.as_bytes())
 }
 
 /// Serialises `value` as pretty JSON (with a final newline) to `path` or stdout.

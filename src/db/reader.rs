@@ -154,8 +154,8 @@ pub struct SourceSummary {
 pub struct Summary {
     /// Format version.
     pub format_version: u32,
-    /// Number of gestures.
-    pub gestures: u64,
+    /// Number of gestures (`gestures` is the list `db inspect --gestures` adds).
+    pub gesture_count: u64,
     /// Frames per second.
     pub fps: f64,
     /// Joint names of the stored skeleton, root first.
@@ -596,7 +596,7 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         let s = &self.meta.skeleton;
         Summary {
             format_version: FORMAT_VERSION,
-            gestures: self.n as u64,
+            gesture_count: self.n as u64,
             fps: self.meta.fps,
             joints: s
                 .joints()
