@@ -1,7 +1,7 @@
 """Throw-away: derive stroke intervals for the default database from Bandai wrist motion.
 
 Rule (documented in db/README.md): per wrist, speed = |Δp|·fps on body-frame positions (m),
-smoothed with a centred 5-frame moving average. A movement phase runs between consecutive local
+smoothed with a centred 3-frame moving average. A movement phase runs between consecutive local
 minima of the smoothed speed. A phase is a stroke candidate when its peak smoothed speed is
 >= max(0.15 m/s, 0.25 x that wrist's highest smoothed speed in the take). It is trimmed to the
 frames where the smoothed speed is >= 25 % of the phase's peak, and kept if it then lasts
@@ -10,6 +10,7 @@ longer path; the result never overlaps.
 """
 import glob, os, sys, numpy as np
 FPS = 30.0
+SM = int(sys.argv[2]) if len(sys.argv) > 2 else 3
 rows = []
 stats = []
 for f in sorted(glob.glob('/tmp/wr/*.csv')):
@@ -19,8 +20,8 @@ for f in sorted(glob.glob('/tmp/wr/*.csv')):
     for side, cols in (('left', slice(1, 4)), ('right', slice(4, 7))):
         p = a[:, cols]
         v = np.linalg.norm(np.diff(p, axis=0), axis=1) * FPS
-        k = np.ones(5) / 5
-        vs = np.convolve(np.pad(v, 2, mode='edge'), k, mode='valid')
+        k = np.ones(SM) / SM
+        vs = np.convolve(np.pad(v, SM // 2, mode='edge'), k, mode='valid')
         n = len(vs)
         mins = [0] + [i for i in range(1, n - 1) if vs[i] <= vs[i - 1] and vs[i] < vs[i + 1]] + [n - 1]
         vmax = vs.max()
