@@ -317,3 +317,161 @@ proptest! {
         }
     }
 }
+
+mod cli {
+    use std::path::Path;
+    use std::process::{Command, Output};
+
+    fn run(args: &[&str], cwd: &Path) -> Output {
+        Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+            .args(args)
+            .current_dir(cwd)
+            .output()
+            .unwrap()
+    }
+
+    fn last_stderr_line(o: &Output) -> String {
+        String::from_utf8_lossy(&o.stderr)
+            .lines()
+            .last()
+            .unwrap_or("")
+            .to_string()
+    }
+
+    /// A folder with the Bandai fixture and an annotation CSV naming two strokes in it.
+    fn workspace() -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("takes")).unwrap();
+        std::fs::copy(
+            super::fixture_path("bandai_byebye_active_cut.bvh"),
+            dir.path().join("takes/a.bvh"),
+        )
+        .unwrap();
+        std::fs::write(
+            dir.path().join("strokes.csv"),
+            "file,start_s,end_s,hand,speaker,label\ntakes/a.bvh,0.1,0.3,right,anna,wave\ntakes/a.bvh,0.3,0.45,,,\n",
+        )
+        .unwrap();
+        dir
+    }
+
+    #[test]
+    fn build_inspect_and_verify_a_table_from_the_command_line() {
+        let ws = workspace();
+        let o = run(
+            &[
+                "db",
+                "build",
+                "takes",
+                "--strokes",
+                "strokes.csv",
+                "--speaker",
+                "bob",
+                "-o",
+                "t.egdb",
+            ],
+            ws.path(),
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = run(
+            &["db", "inspect", "t.egdb", "--json", "--gestures"],
+            ws.path(),
+        );
+        assert!(o.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["gesture_count"], 2);
+        assert!(v["id"].as_str().unwrap().starts_with("sha256:"));
+        let g = &v["gestures"][0];
+        assert_eq!(g["source"], "takes/a.bvh");
+        assert_eq!(
+            (g["start_frame"].as_u64(), g["end_frame"].as_u64()),
+            (Some(3), Some(9))
+        );
+        assert_eq!(g["speaker"], "anna");
+        assert_eq!(v["gestures"][1]["speaker"], "bob");
+        assert!(g["raw"]["velocity"].as_f64().unwrap() > 0.0);
+        assert!(g["raw"].get("hand_opening").is_none());
+        let o = run(&["db", "inspect", "t.egdb"], ws.path());
+        assert!(String::from_utf8_lossy(&o.stdout).contains("gestures    2 ("));
+        let o = run(&["db", "verify", "t.egdb"], ws.path());
+        assert!(o.status.success());
+        assert!(String::from_utf8_lossy(&o.stdout).starts_with("ok:"));
+    }
+
+    #[test]
+    fn verify_names_truncation_corruption_and_version_with_exit_code_2() {
+        let ws = workspace();
+        let o = run(
+            &[
+                "db",
+                "build",
+                "takes/a.bvh",
+                "--strokes",
+                "strokes.csv",
+                "-o",
+                "t.egdb",
+            ],
+            ws.path(),
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let bytes = std::fs::read(ws.path().join("t.egdb")).unwrap();
+        let cases: [(&str, Vec<u8>, &str); 3] = [
+            ("cut.egdb", bytes[..bytes.len() / 2].to_vec(), "truncated"),
+            (
+                "flip.egdb",
+                {
+                    let mut b = bytes.clone();
+                    let e = 64 + 32 * 12;
+                    let motion_at = u64::from_le_bytes(b[e + 16..e + 24].try_into().unwrap());
+                    b[motion_at as usize + 100] ^= 0x04;
+                    b
+                },
+                "checksum mismatch in section 'motion'",
+            ),
+            (
+                "v9.egdb",
+                {
+                    let mut b = bytes.clone();
+                    b[8..12].copy_from_slice(&9u32.to_le_bytes());
+                    let crc = expressgesture::db::format::header_crc(&b[..64 + 32 * 13]);
+                    b[12..16].copy_from_slice(&crc.to_le_bytes());
+                    b
+                },
+                "unsupported format version 9",
+            ),
+        ];
+        for (name, b, want) in cases {
+            std::fs::write(ws.path().join(name), b).unwrap();
+            let o = run(&["db", "verify", name], ws.path());
+            assert_eq!(o.status.code(), Some(2), "{name}");
+            let line = last_stderr_line(&o);
+            assert!(
+                line.starts_with("error: ") && line.contains(want),
+                "{name}: {line}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_build_needs_a_stroke_source_and_one_skeleton() {
+        let ws = workspace();
+        let o = run(&["db", "build", "takes", "-o", "t.egdb"], ws.path());
+        assert_eq!(o.status.code(), Some(2));
+        std::fs::copy(
+            super::fixture_path("test_ok.bvh"),
+            ws.path().join("takes/b.bvh"),
+        )
+        .unwrap();
+        let o = run(
+            &["db", "build", "takes", "--auto-strokes", "-o", "t.egdb"],
+            ws.path(),
+        );
+        assert_eq!(o.status.code(), Some(2));
+        let line = last_stderr_line(&o);
+        assert!(
+            line.contains("takes/b.bvh") && line.contains("one skeleton per table"),
+            "{line}"
+        );
+        assert!(!ws.path().join("t.egdb").exists());
+    }
+}
