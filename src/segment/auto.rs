@@ -1,21 +1,46 @@
-//! Automatic strokes from wrist speed: [`WristTrack`] → [`StrokeInterval`]s.
+//! Automatic strokes from wrist motion: [`WristTrack`] → [`StrokeInterval`]s.
 //!
-//! The detector is scale-free: every threshold is relative to the recording's own speed
-//! distribution, so the same settings work on mocap in metres, in centimetres, or Kinect units.
-//! The method and the measured accuracy are in `docs/segmentation.md`.
+//! A gesture unit is a period of movement between rests; within it the stroke is the part
+//! performed in gesture space, after the preparation has brought the hand there from rest and
+//! before the retraction takes it back (McNeill's phase structure; Kita, van Gijn & van der Hulst
+//! 1998). The detector follows that structure with two signals: the speed of the faster wrist,
+//! and each wrist's distance from its rest position. Both are measured relative to the
+//! recording itself (its 98th percentile), so the detector is scale-free: the same settings work
+//! on mocap in metres or centimetres and on Kinect units.
+//!
+//! 1. Positions are smoothed with a Gaussian (σ = `smoothing_s`); speed is the frame-to-frame
+//!    displacement times the frame rate. The rest position of each wrist is the per-axis median
+//!    of the frames in which that wrist is lowest (bottom 10 % of height, Y up).
+//! 2. Movement: relative speed above `enter_speed` starts it, below `exit_speed` ends it
+//!    (hysteresis); pauses shorter than `min_pause_s` are bridged.
+//! 3. A movement that starts from rest (distance below `rest_distance`) begins with a
+//!    preparation: the stroke starts once the hand is `core_distance` of the movement's largest
+//!    distance from rest. Symmetrically, a movement that ends at rest ends with a retraction. A
+//!    movement between holds (paused away from rest) is a stroke throughout. A trimmed boundary
+//!    within `snap_s` of a velocity minimum moves onto it, since preparation and stroke are
+//!    usually separate movements.
+//! 4. A stroke longer than `max_stroke_s` is split at its deepest velocity minima (each of at
+//!    least `split_prominence` relative depth) into single movements, because a stroke longer
+//!    than any slot window can never be placed by the matcher.
+//! 5. Strokes shorter than `min_stroke_s` are dropped. The hand is the one with the longer path,
+//!    or `both` when the other's path is at least `both_hands_ratio` of it.
+//!
+//! The method, its thresholds and the accuracy measured against expert labels are in
+//! `docs/segmentation.md`.
 
 use super::{Hand, StrokeInterval, WristTrack};
 
 /// Settings of [`auto_strokes`]. Speeds are fractions of the recording's reference speed (the
-/// `reference_quantile` of the faster wrist's speed), durations are seconds.
+/// `reference_quantile` of the faster wrist's speed), distances fractions of its reference
+/// distance from rest (the same quantile of the farther wrist's distance), durations seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AutoStrokeSettings {
     /// A recording whose reference speed is below this many body sizes per second (body size =
     /// the median wrist distance from the pelvis) is taken to hold no gestures at all.
     pub min_reference_speed: f64,
-    /// Width of the centred moving average applied to positions before differentiating.
+    /// Standard deviation of the Gaussian applied to positions before differentiating.
     pub smoothing_s: f64,
-    /// Quantile of the faster wrist's speed over the recording that speeds are measured against.
+    /// Quantile of speed and of distance from rest that the relative thresholds refer to.
     pub reference_quantile: f64,
     /// A movement starts when the relative speed rises above this.
     pub enter_speed: f64,
@@ -23,8 +48,21 @@ pub struct AutoStrokeSettings {
     pub exit_speed: f64,
     /// Pauses shorter than this inside a movement are bridged.
     pub min_pause_s: f64,
+    /// A pause with the hands closer to rest than this relative distance is a rest (so the
+    /// movement next to it has a preparation or a retraction); farther away it is a hold.
+    pub rest_distance: f64,
+    /// The stroke of a movement from or to rest is where the hand is at least this fraction of
+    /// the movement's largest distance from rest.
+    pub core_distance: f64,
+    /// A trimmed preparation or retraction boundary within this time of a velocity minimum
+    /// moves onto it.
+    pub snap_s: f64,
     /// Strokes shorter than this are dropped.
     pub min_stroke_s: f64,
+    /// Strokes longer than this are split at velocity minima (`f64::INFINITY` never splits).
+    pub max_stroke_s: f64,
+    /// Relative depth (prominence, in reference speeds) a velocity minimum needs to split at.
+    pub split_prominence: f64,
     /// A hand counts as taking part when its path length is at least this fraction of the other
     /// hand's; both taking part makes the stroke `both`.
     pub both_hands_ratio: f64,
@@ -34,12 +72,17 @@ impl Default for AutoStrokeSettings {
     fn default() -> Self {
         Self {
             min_reference_speed: 0.2,
-            smoothing_s: 0.1,
+            smoothing_s: 0.05,
             reference_quantile: 0.98,
-            enter_speed: 0.3,
+            enter_speed: 0.35,
             exit_speed: 0.15,
             min_pause_s: 0.2,
-            min_stroke_s: 0.2,
+            rest_distance: 0.45,
+            core_distance: 0.4,
+            snap_s: 0.25,
+            min_stroke_s: 0.3,
+            max_stroke_s: 2.0,
+            split_prominence: 0.1,
             both_hands_ratio: 0.5,
         }
     }
@@ -63,73 +106,126 @@ impl AutoStrokeSettings {
     /// # Errors
     /// The first field out of range.
     pub fn validate(&self) -> Result<(), SettingsError> {
-        let check = |name, ok: bool, expected, found| {
-            if ok {
-                Ok(())
-            } else {
-                Err(SettingsError {
-                    name,
-                    expected,
-                    found,
-                })
-            }
-        };
         let s = self;
-        let finite_pos = |x: f64| x.is_finite() && x >= 0.0;
-        check(
-            "min_reference_speed",
-            finite_pos(s.min_reference_speed),
-            "a finite value ≥ 0",
-            s.min_reference_speed,
-        )?;
-        check(
-            "smoothing_s",
-            finite_pos(s.smoothing_s),
-            "a finite value ≥ 0",
-            s.smoothing_s,
-        )?;
-        check(
-            "reference_quantile",
-            s.reference_quantile > 0.0 && s.reference_quantile <= 1.0,
-            "a quantile in (0, 1]",
-            s.reference_quantile,
-        )?;
-        check(
-            "enter_speed",
-            s.enter_speed.is_finite() && s.enter_speed > 0.0,
-            "a finite value > 0",
-            s.enter_speed,
-        )?;
-        check(
-            "exit_speed",
-            finite_pos(s.exit_speed) && s.exit_speed <= s.enter_speed,
-            "a value in [0, enter_speed]",
-            s.exit_speed,
-        )?;
-        check(
-            "min_pause_s",
-            finite_pos(s.min_pause_s),
-            "a finite value ≥ 0",
-            s.min_pause_s,
-        )?;
-        check(
-            "min_stroke_s",
-            finite_pos(s.min_stroke_s),
-            "a finite value ≥ 0",
-            s.min_stroke_s,
-        )?;
-        check(
-            "both_hands_ratio",
-            s.both_hands_ratio > 0.0 && s.both_hands_ratio <= 1.0,
-            "a ratio in (0, 1]",
-            s.both_hands_ratio,
-        )
+        let non_negative = |x: f64| x.is_finite() && x >= 0.0;
+        let fraction = |x: f64| x > 0.0 && x <= 1.0;
+        let checks: [(&'static str, bool, &'static str, f64); 13] = [
+            (
+                "min_reference_speed",
+                non_negative(s.min_reference_speed),
+                "a finite value ≥ 0",
+                s.min_reference_speed,
+            ),
+            (
+                "smoothing_s",
+                non_negative(s.smoothing_s),
+                "a finite value ≥ 0",
+                s.smoothing_s,
+            ),
+            (
+                "reference_quantile",
+                fraction(s.reference_quantile),
+                "a quantile in (0, 1]",
+                s.reference_quantile,
+            ),
+            (
+                "enter_speed",
+                s.enter_speed.is_finite() && s.enter_speed > 0.0,
+                "a finite value > 0",
+                s.enter_speed,
+            ),
+            (
+                "exit_speed",
+                non_negative(s.exit_speed) && s.exit_speed <= s.enter_speed,
+                "a value in [0, enter_speed]",
+                s.exit_speed,
+            ),
+            (
+                "min_pause_s",
+                non_negative(s.min_pause_s),
+                "a finite value ≥ 0",
+                s.min_pause_s,
+            ),
+            (
+                "rest_distance",
+                non_negative(s.rest_distance),
+                "a finite value ≥ 0",
+                s.rest_distance,
+            ),
+            (
+                "core_distance",
+                (0.0..=1.0).contains(&s.core_distance),
+                "a fraction in [0, 1]",
+                s.core_distance,
+            ),
+            (
+                "snap_s",
+                non_negative(s.snap_s),
+                "a finite value ≥ 0",
+                s.snap_s,
+            ),
+            (
+                "min_stroke_s",
+                non_negative(s.min_stroke_s),
+                "a finite value ≥ 0",
+                s.min_stroke_s,
+            ),
+            (
+                "max_stroke_s",
+                s.max_stroke_s > s.min_stroke_s,
+                "a value > min_stroke_s (infinity allowed)",
+                s.max_stroke_s,
+            ),
+            (
+                "split_prominence",
+                s.split_prominence.is_finite() && s.split_prominence > 0.0,
+                "a finite value > 0",
+                s.split_prominence,
+            ),
+            (
+                "both_hands_ratio",
+                fraction(s.both_hands_ratio),
+                "a ratio in (0, 1]",
+                s.both_hands_ratio,
+            ),
+        ];
+        match checks.into_iter().find(|c| !c.1) {
+            Some((name, _, expected, found)) => Err(SettingsError {
+                name,
+                expected,
+                found,
+            }),
+            None => Ok(()),
+        }
     }
 }
 
-/// Finds strokes in a wrist track: in time order, never overlapping, at least
-/// `min_stroke_s` long. A track with no usable frame rate or fewer than three frames has none.
-/// Frames past the shorter of the two wrists' sequences are ignored.
+/// One wrist after smoothing: positions, speed per frame, distance from its rest position.
+struct Wrist {
+    speed: Vec<f64>,
+    rest_distance: Vec<f64>,
+}
+
+impl Wrist {
+    fn new(points: &[[f64; 3]], sigma_frames: f64, fps: f64) -> Self {
+        let smooth = gaussian_smoothed(points, sigma_frames);
+        // speed[i] is the step that arrives at frame i; frame 0 has none.
+        let mut speed = Vec::with_capacity(smooth.len());
+        speed.push(0.0);
+        speed.extend(smooth.windows(2).map(|w| distance(w[0], w[1]) * fps));
+        let rest = rest_position(&smooth);
+        let rest_distance = smooth.iter().map(|&p| distance(p, rest)).collect();
+        Self {
+            speed,
+            rest_distance,
+        }
+    }
+}
+
+/// Finds strokes in a wrist track: in time order, never overlapping, each at least
+/// `min_stroke_s` long. A track with no usable frame rate, fewer than three frames, or no
+/// movement has none. Frames past the shorter of the two wrists' sequences are ignored, and
+/// non-finite coordinates count as the origin.
 ///
 /// # Panics
 /// When `settings` fail [`AutoStrokeSettings::validate`].
@@ -138,73 +234,263 @@ pub fn auto_strokes(track: &WristTrack, settings: &AutoStrokeSettings) -> Vec<St
         panic!("{e}");
     }
     let n = track.left.len().min(track.right.len());
-    if !(track.fps.is_finite() && track.fps > 0.0) || n < 3 {
+    let fps = track.fps;
+    if !(fps.is_finite() && fps > 0.0) || n < 3 {
         return Vec::new();
     }
-    let dt = 1.0 / track.fps;
-    let half = ((settings.smoothing_s * track.fps / 2.0).round() as usize).min(n / 2);
-    let left = smoothed(&track.left[..n], half);
-    let right = smoothed(&track.right[..n], half);
-    let speed_l = speeds(&left, track.fps);
-    let speed_r = speeds(&right, track.fps);
-    let fast: Vec<f64> = speed_l
+    let sigma = settings.smoothing_s * fps;
+    let left = Wrist::new(&track.left[..n], sigma, fps);
+    let right = Wrist::new(&track.right[..n], sigma, fps);
+
+    let mut speed: Vec<f64> = left
+        .speed
         .iter()
-        .zip(&speed_r)
+        .zip(&right.speed)
         .map(|(a, b)| a.max(*b))
         .collect();
-    let reference = quantile(&fast, settings.reference_quantile);
+    let reference_speed = quantile(&speed, settings.reference_quantile);
     // Percentile thresholds would find "strokes" in sensor jitter: a recording whose fastest
     // movements stay below `min_reference_speed` body sizes per second has none.
-    let body = body_scale(&left, &right);
-    if !(reference > 0.0 && reference >= settings.min_reference_speed * body) {
+    let body = body_scale(&track.left[..n], &track.right[..n]);
+    if !(reference_speed > 0.0 && reference_speed >= settings.min_reference_speed * body) {
         return Vec::new();
     }
-    let enter = settings.enter_speed * reference;
-    let exit = settings.exit_speed * reference;
-    let min_pause = (settings.min_pause_s * track.fps).round() as usize;
-    let min_len = settings.min_stroke_s * track.fps;
+    speed.iter_mut().for_each(|v| *v /= reference_speed);
+    let mut away: Vec<f64> = left
+        .rest_distance
+        .iter()
+        .zip(&right.rest_distance)
+        .map(|(a, b)| a.max(*b))
+        .collect();
+    let reference_distance = quantile(&away, settings.reference_quantile);
+    if reference_distance > 0.0 {
+        away.iter_mut().for_each(|v| *v /= reference_distance);
+    }
 
-    let mut moving = vec![false; fast.len()];
+    let mut moving = vec![false; n];
     let mut on = false;
-    for (m, &v) in moving.iter_mut().zip(&fast) {
-        on = if on { v >= exit } else { v > enter };
+    for (m, &v) in moving.iter_mut().zip(&speed) {
+        on = if on {
+            v >= settings.exit_speed
+        } else {
+            v > settings.enter_speed
+        };
         *m = on;
     }
-    bridge_short_gaps(&mut moving, min_pause);
+    bridge_short_gaps(&mut moving, (settings.min_pause_s * fps).round() as usize);
 
+    let snap = (settings.snap_s * fps).round() as usize;
+    let min_frames = settings.min_stroke_s * fps;
+    let max_frames = settings.max_stroke_s * fps;
+    let mut pieces = Vec::new();
     let mut strokes = Vec::new();
-    for (a, b) in runs(&moving) {
-        // Speed sample i spans frames i..i+1, so a run of samples a..=b covers frames a..=b+1.
-        let (f0, f1) = (a, b + 1);
-        if ((f1 - f0) as f64) < min_len {
+    for (a, b) in runs_of(&moving, true) {
+        let Some((x0, x1)) = stroke_core(a, b, &away, &speed, snap, settings) else {
             continue;
+        };
+        pieces.clear();
+        split_long(
+            x0,
+            x1,
+            &speed,
+            min_frames,
+            max_frames,
+            settings.split_prominence,
+            &mut pieces,
+        );
+        for &(u, w) in &pieces {
+            if ((w - u) as f64) < min_frames {
+                continue;
+            }
+            strokes.push(StrokeInterval {
+                start_s: u as f64 / fps,
+                end_s: w as f64 / fps,
+                hand: active_hand(
+                    &left.speed[u + 1..=w],
+                    &right.speed[u + 1..=w],
+                    settings.both_hands_ratio,
+                ),
+            });
         }
-        strokes.push(StrokeInterval {
-            start_s: f0 as f64 * dt,
-            end_s: f1 as f64 * dt,
-            hand: active_hand(&speed_l[a..=b], &speed_r[a..=b], settings.both_hands_ratio),
-        });
     }
     strokes
 }
 
-/// Centred moving average of half-width `half` frames, shrinking at the ends. Summed per window
-/// (not by running sums) so a still wrist stays exactly still; non-finite samples count as the
-/// origin.
-fn smoothed(points: &[[f64; 3]], half: usize) -> Vec<[f64; 3]> {
-    let n = points.len();
+/// The stroke part of the movement run `a..=b`: preparation and retraction trimmed where the run
+/// starts or ends at rest. `None` when nothing is left.
+fn stroke_core(
+    a: usize,
+    b: usize,
+    away: &[f64],
+    speed: &[f64],
+    snap: usize,
+    settings: &AutoStrokeSettings,
+) -> Option<(usize, usize)> {
+    let n = away.len();
+    let from_rest = a == 0 || away[a - 1] < settings.rest_distance;
+    let to_rest = b + 1 == n || away[b + 1] < settings.rest_distance;
+    let farthest = away[a..=b].iter().copied().fold(0.0, f64::max);
+    let core = settings.core_distance * farthest;
+    let (mut x0, mut x1) = (a, b);
+    if from_rest {
+        while x0 < b && away[x0] < core {
+            x0 += 1;
+        }
+    }
+    if to_rest {
+        while x1 > x0 && away[x1] < core {
+            x1 -= 1;
+        }
+    }
+    // Preparation and stroke are usually separate movements with a velocity minimum between
+    // them: a trimmed boundary near one moves onto it.
+    if from_rest && x0 > a {
+        x0 = snap_to_minimum(x0, a, b, speed, snap, settings.split_prominence);
+    }
+    if to_rest && x1 < b {
+        x1 = snap_to_minimum(x1, a, b, speed, snap, settings.split_prominence);
+    }
+    (x1 > x0).then_some((x0, x1))
+}
+
+/// The prominent velocity minimum of `a..=b` closest to `x` within `snap` frames, or `x`.
+fn snap_to_minimum(
+    x: usize,
+    a: usize,
+    b: usize,
+    speed: &[f64],
+    snap: usize,
+    prominence: f64,
+) -> usize {
+    let segment = &speed[a..=b];
+    let lo = x.saturating_sub(snap).max(a + 1);
+    let hi = x.saturating_add(snap).min(b.saturating_sub(1));
+    (lo..=hi)
+        .filter(|&m| {
+            let i = m - a;
+            segment[i] < segment[i - 1]
+                && segment[i] <= segment[i + 1]
+                && minimum_prominence(segment, i) >= prominence
+        })
+        .min_by_key(|&m| (m.abs_diff(x), m))
+        .unwrap_or(x)
+}
+
+/// Splits `u..=w` at its deepest velocity minima until every piece is at most `max_frames`
+/// long or has no minimum to split at that leaves both sides `min_frames` long. Pieces share
+/// their boundary frame, so they touch without overlapping; they are pushed in time order.
+fn split_long(
+    u: usize,
+    w: usize,
+    speed: &[f64],
+    min_frames: f64,
+    max_frames: f64,
+    prominence: f64,
+    out: &mut Vec<(usize, usize)>,
+) {
+    if ((w - u) as f64) <= max_frames {
+        out.push((u, w));
+        return;
+    }
+    let segment = &speed[u..=w];
+    let best = (1..segment.len() - 1)
+        .filter(|&m| (m as f64) >= min_frames && ((segment.len() - 1 - m) as f64) >= min_frames)
+        .filter(|&m| segment[m] < segment[m - 1] && segment[m] <= segment[m + 1])
+        .filter(|&m| minimum_prominence(segment, m) >= prominence)
+        .min_by(|&x, &y| segment[x].total_cmp(&segment[y]).then(x.cmp(&y)));
+    match best {
+        Some(m) => {
+            split_long(u, u + m, speed, min_frames, max_frames, prominence, out);
+            split_long(u + m, w, speed, min_frames, max_frames, prominence, out);
+        }
+        None => out.push((u, w)),
+    }
+}
+
+/// The prominence of the local minimum at `m` (as `scipy.signal.find_peaks` defines it for the
+/// negated signal): how far the signal rises on each side before it falls below `signal[m]`,
+/// the smaller of the two.
+fn minimum_prominence(signal: &[f64], m: usize) -> f64 {
+    let v = signal[m];
+    let mut left = v;
+    for &x in signal[..m].iter().rev() {
+        if x < v {
+            break;
+        }
+        left = left.max(x);
+    }
+    let mut right = v;
+    for &x in &signal[m + 1..] {
+        if x < v {
+            break;
+        }
+        right = right.max(x);
+    }
+    left.min(right) - v
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+}
+
+/// Gaussian smoothing per axis with σ = `sigma` frames, the kernel cut at 4σ and the ends
+/// mirrored (scipy's `gaussian_filter1d` defaults), so offline prototypes and this agree.
+/// Non-finite samples count as the origin.
+fn gaussian_smoothed(points: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
+    let clean = |p: [f64; 3]| p.map(|v| if v.is_finite() { v } else { 0.0 });
+    if sigma <= 0.0 {
+        return points.iter().map(|&p| clean(p)).collect();
+    }
+    // A kernel wider than the track changes nothing further, so it is capped at the track.
+    let radius = (4.0 * sigma + 0.5).min(points.len() as f64) as usize;
+    let mut kernel: Vec<f64> = (0..=2 * radius)
+        .map(|k| {
+            let x = k as f64 - radius as f64;
+            (-0.5 * x * x / (sigma * sigma)).exp()
+        })
+        .collect();
+    let total: f64 = kernel.iter().sum();
+    kernel.iter_mut().for_each(|k| *k /= total);
+    let n = points.len() as isize;
+    // Mirror an index into 0..n the way scipy's "reflect" mode does (d c b a | a b c d).
+    let mirror = |mut i: isize| -> usize {
+        let period = 2 * n;
+        i = i.rem_euclid(period);
+        if i >= n {
+            (period - 1 - i) as usize
+        } else {
+            i as usize
+        }
+    };
     (0..n)
         .map(|i| {
-            let window = &points[i.saturating_sub(half)..=(i + half).min(n - 1)];
             let mut out = [0.0; 3];
-            for p in window {
-                for k in 0..3 {
-                    out[k] += if p[k].is_finite() { p[k] } else { 0.0 };
+            for (k, &weight) in kernel.iter().enumerate() {
+                let p = clean(points[mirror(i + k as isize - radius as isize)]);
+                for axis in 0..3 {
+                    out[axis] += weight * p[axis];
                 }
             }
-            out.map(|v| v / window.len() as f64)
+            out
         })
         .collect()
+}
+
+/// Where a wrist rests: the per-axis median over the frames in its lowest 10 % of height.
+fn rest_position(points: &[[f64; 3]]) -> [f64; 3] {
+    let heights: Vec<f64> = points.iter().map(|p| p[1]).collect();
+    let low = quantile(&heights, 0.1);
+    let mut rest = [0.0; 3];
+    for (axis, value) in rest.iter_mut().enumerate() {
+        let coords: Vec<f64> = points
+            .iter()
+            .filter(|p| p[1] <= low)
+            .map(|p| p[axis])
+            .collect();
+        *value = quantile(&coords, 0.5);
+    }
+    rest
 }
 
 /// The body's size in the track's own unit: the median distance of the wrists from the pelvis
@@ -213,20 +499,10 @@ fn body_scale(left: &[[f64; 3]], right: &[[f64; 3]]) -> f64 {
     let distances: Vec<f64> = left
         .iter()
         .chain(right)
-        .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .map(|&p| distance(p, [0.0; 3]))
         .collect();
     quantile(&distances, 0.5)
-}
-
-/// Speed per frame step: |p[i+1] − p[i]| · fps, `n − 1` samples.
-fn speeds(points: &[[f64; 3]], fps: f64) -> Vec<f64> {
-    points
-        .windows(2)
-        .map(|w| {
-            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() * fps
-        })
-        .collect()
 }
 
 /// The `q` quantile by linear interpolation between order statistics; 0 for no data.
@@ -242,21 +518,16 @@ fn quantile(values: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
-/// Fills interior `false` runs shorter than `min_gap`.
+/// Fills interior `false` runs shorter than `min_gap` frames.
 fn bridge_short_gaps(mask: &mut [bool], min_gap: usize) {
-    let gaps: Vec<(usize, usize)> = runs_of(mask, false);
-    for (a, b) in gaps {
+    for (a, b) in runs_of(mask, false) {
         if a > 0 && b + 1 < mask.len() && b - a + 1 < min_gap {
             mask[a..=b].fill(true);
         }
     }
 }
 
-/// Inclusive index ranges where `mask` is true.
-fn runs(mask: &[bool]) -> Vec<(usize, usize)> {
-    runs_of(mask, true)
-}
-
+/// Inclusive index ranges where `mask` equals `value`.
 fn runs_of(mask: &[bool], value: bool) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut start = None;
@@ -292,34 +563,57 @@ fn active_hand(speed_l: &[f64], speed_r: &[f64], ratio: f64) -> Hand {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     const FPS: f64 = 30.0;
 
-    /// A wrist that rests, then moves at `speed` along x for the given seconds, per segment.
-    fn trajectory(segments: &[(f64, f64)]) -> Vec<[f64; 3]> {
-        let mut x = -0.3;
-        let mut out = vec![[x, 0.0, 0.0]];
-        for &(seconds, speed) in segments {
+    /// Builds a wrist path from waypoints: (seconds to get there, target position). Each move has
+    /// the bell-shaped speed profile of a real reach; a waypoint equal to the last is a pause.
+    fn path(start: [f64; 3], moves: &[(f64, [f64; 3])]) -> Vec<[f64; 3]> {
+        let mut out = vec![start];
+        let mut from = start;
+        for &(seconds, to) in moves {
             let frames = (seconds * FPS).round() as usize;
-            for i in 0..frames {
-                // Smooth bell-shaped speed inside each moving segment, as a real stroke has.
-                let phase = (i as f64 + 0.5) / frames as f64;
-                let v = speed * (std::f64::consts::PI * phase).sin().powi(2) * 2.0;
-                x += v / FPS;
-                out.push([x, 0.0, 0.0]);
+            for i in 1..=frames {
+                let x = i as f64 / frames as f64;
+                // Minimum-jerk profile: 10x³ − 15x⁴ + 6x⁵.
+                let s = x * x * x * (10.0 - 15.0 * x + 6.0 * x * x);
+                out.push([0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * s));
             }
+            from = to;
         }
         out
     }
 
+    const REST: [f64; 3] = [0.2, -0.05, 0.1];
+    const GESTURE: [f64; 3] = [0.25, 0.35, 0.35];
+    const SIDE: [f64; 3] = [-0.05, 0.35, 0.35];
+
     fn still(n: usize) -> Vec<[f64; 3]> {
-        vec![[0.3, -0.1, 0.1]; n]
+        vec![[-0.2, -0.05, 0.1]; n]
+    }
+
+    fn iou(s: &StrokeInterval, (a, b): (f64, f64)) -> f64 {
+        let inter = (s.end_s.min(b) - s.start_s.max(a)).max(0.0);
+        inter / (s.end_s.max(b) - s.start_s.min(a))
     }
 
     #[test]
-    fn two_strokes_separated_by_a_hold_are_found_in_order() {
-        // rest 1 s → stroke 0.6 s → hold 0.8 s → stroke 0.6 s → rest 1 s
-        let right = trajectory(&[(1.0, 0.0), (0.6, 1.0), (0.8, 0.0), (0.6, 1.0), (1.0, 0.0)]);
+    fn strokes_between_preparation_hold_and_retraction_are_found() {
+        // rest 1 s → preparation 0.5 s → stroke 0.4 s → hold 0.6 s → stroke 0.4 s
+        // → retraction 0.5 s → rest 1 s
+        let right = path(
+            REST,
+            &[
+                (1.0, REST),
+                (0.5, GESTURE),
+                (0.4, SIDE),
+                (0.6, SIDE),
+                (0.4, GESTURE),
+                (0.5, REST),
+                (1.0, REST),
+            ],
+        );
         let track = WristTrack {
             fps: FPS,
             left: still(right.len()),
@@ -327,10 +621,41 @@ mod tests {
         };
         let strokes = auto_strokes(&track, &AutoStrokeSettings::default());
         assert_eq!(strokes.len(), 2, "{strokes:?}");
-        for (s, (t0, t1)) in strokes.iter().zip([(1.0, 1.6), (2.4, 3.0)]) {
-            assert!((s.start_s - t0).abs() < 0.15, "{s:?} vs {t0}");
-            assert!((s.end_s - t1).abs() < 0.15, "{s:?} vs {t1}");
+        for (s, truth) in strokes.iter().zip([(1.5, 1.9), (2.5, 2.9)]) {
+            assert!(iou(s, truth) >= 0.5, "{s:?} vs {truth:?}");
             assert_eq!(s.hand, Hand::Right);
+        }
+        // Neither the resting hand nor the rests produce anything before or after.
+        assert!(
+            strokes[0].start_s > 1.0 && strokes[1].end_s < 3.4,
+            "{strokes:?}"
+        );
+    }
+
+    #[test]
+    fn a_long_repeated_movement_is_split_into_single_movements() {
+        // Five beats of 0.5 s between holds: 2.5 s, longer than max_stroke_s.
+        let mut moves = vec![(1.0, REST), (0.5, GESTURE), (0.5, GESTURE)];
+        for k in 0..5 {
+            moves.push((0.5, if k % 2 == 0 { SIDE } else { GESTURE }));
+        }
+        moves.extend([(0.5, SIDE), (0.5, REST), (1.0, REST)]);
+        let right = path(REST, &moves);
+        let track = WristTrack {
+            fps: FPS,
+            left: still(right.len()),
+            right,
+        };
+        let settings = AutoStrokeSettings::default();
+        let strokes = auto_strokes(&track, &settings);
+        assert!(strokes.len() >= 2, "{strokes:?}");
+        let covered: f64 = strokes.iter().map(|s| s.end_s - s.start_s).sum();
+        assert!(covered >= 2.0, "the beats stay covered: {strokes:?}");
+        for s in &strokes {
+            assert!(s.end_s - s.start_s <= settings.max_stroke_s + 1e-9, "{s:?}");
+        }
+        for pair in strokes.windows(2) {
+            assert!(pair[0].end_s <= pair[1].start_s, "{pair:?}");
         }
     }
 
@@ -339,47 +664,84 @@ mod tests {
         let track = WristTrack {
             fps: FPS,
             left: still(100),
-            right: still(100),
+            right: path(REST, &[(3.0, REST)]),
+        };
+        assert!(auto_strokes(&track, &AutoStrokeSettings::default()).is_empty());
+    }
+
+    #[test]
+    fn sensor_jitter_alone_is_not_a_stroke() {
+        // ±1 mm of deterministic jitter on resting wrists: far below a gesture's speed.
+        let jitter = |k: usize| {
+            let mut p = REST;
+            p[0] += 0.001 * ((k * 7919 % 13) as f64 / 6.0 - 1.0);
+            p[1] += 0.001 * ((k * 104729 % 11) as f64 / 5.0 - 1.0);
+            p
+        };
+        let track = WristTrack {
+            fps: FPS,
+            left: (0..300).map(|k| jitter(k + 3)).collect(),
+            right: (0..300).map(jitter).collect(),
         };
         assert!(auto_strokes(&track, &AutoStrokeSettings::default()).is_empty());
     }
 
     #[test]
     fn units_do_not_change_the_result() {
-        let right = trajectory(&[(0.5, 0.0), (0.7, 1.2), (0.5, 0.0), (0.4, 0.8), (0.6, 0.0)]);
+        let right = path(
+            REST,
+            &[
+                (0.5, REST),
+                (0.5, GESTURE),
+                (0.5, SIDE),
+                (0.5, SIDE),
+                (0.6, REST),
+                (0.5, REST),
+            ],
+        );
         let metres = WristTrack {
             fps: FPS,
             left: still(right.len()),
-            right: right.clone(),
+            right,
         };
         let centimetres = WristTrack {
             fps: FPS,
             left: metres.left.iter().map(|p| p.map(|v| v * 100.0)).collect(),
-            right: right.iter().map(|p| p.map(|v| v * 100.0)).collect(),
+            right: metres.right.iter().map(|p| p.map(|v| v * 100.0)).collect(),
         };
         let settings = AutoStrokeSettings::default();
-        assert_eq!(
-            auto_strokes(&metres, &settings),
-            auto_strokes(&centimetres, &settings)
-        );
+        let a = auto_strokes(&metres, &settings);
+        assert!(!a.is_empty());
+        assert_eq!(a, auto_strokes(&centimetres, &settings));
     }
 
     #[test]
     fn both_hands_moving_together_is_a_both_stroke() {
-        let hand = trajectory(&[(0.8, 0.0), (0.8, 1.0), (0.8, 0.0)]);
+        let right = path(
+            REST,
+            &[
+                (0.8, REST),
+                (0.5, GESTURE),
+                (0.5, SIDE),
+                (0.5, SIDE),
+                (0.5, REST),
+                (0.8, REST),
+            ],
+        );
+        let left: Vec<[f64; 3]> = right.iter().map(|p| [-p[0], p[1], p[2]]).collect();
         let track = WristTrack {
             fps: FPS,
-            left: hand.clone(),
-            right: hand,
+            left,
+            right,
         };
         let strokes = auto_strokes(&track, &AutoStrokeSettings::default());
-        assert_eq!(strokes.len(), 1);
+        assert_eq!(strokes.len(), 1, "{strokes:?}");
         assert_eq!(strokes[0].hand, Hand::Both);
     }
 
     #[test]
     fn a_bad_frame_rate_gives_no_strokes_instead_of_a_panic() {
-        let right = trajectory(&[(0.5, 0.0), (0.5, 1.0), (0.5, 0.0)]);
+        let right = path(REST, &[(0.5, REST), (0.5, GESTURE), (0.5, REST)]);
         for fps in [0.0, -30.0, f64::NAN, f64::INFINITY] {
             let track = WristTrack {
                 fps,
@@ -397,6 +759,73 @@ mod tests {
             ..AutoStrokeSettings::default()
         };
         assert_eq!(bad.validate().expect_err("exit > enter").name, "exit_speed");
+        let bad = AutoStrokeSettings {
+            max_stroke_s: 0.1,
+            ..AutoStrokeSettings::default()
+        };
+        assert_eq!(bad.validate().expect_err("max < min").name, "max_stroke_s");
         assert!(AutoStrokeSettings::default().validate().is_ok());
+        let never_split = AutoStrokeSettings {
+            max_stroke_s: f64::INFINITY,
+            ..AutoStrokeSettings::default()
+        };
+        assert!(never_split.validate().is_ok());
+    }
+
+    #[test]
+    fn gaussian_smoothing_keeps_constants_and_matches_scipy() {
+        let flat = vec![[1.5, -2.0, 0.25]; 9];
+        let out = gaussian_smoothed(&flat, 1.5);
+        assert!(
+            out.iter().all(|p| *p == out[0]),
+            "a still wrist stays exactly still"
+        );
+        assert!((0..3).all(|k| (out[0][k] - flat[0][k]).abs() < 1e-12));
+        // scipy.ndimage.gaussian_filter1d(unit impulse at 10 of 21, 1.5)[10] = 0.2660
+        let mut impulse = vec![[0.0; 3]; 21];
+        impulse[10] = [1.0, 0.0, 0.0];
+        let out = gaussian_smoothed(&impulse, 1.5);
+        assert!((out[10][0] - 0.2660).abs() < 1e-4, "{}", out[10][0]);
+        assert!((out[8][0] - 0.1093).abs() < 1e-4, "{}", out[8][0]);
+    }
+
+    proptest! {
+        #[test]
+        fn strokes_are_ordered_disjoint_and_inside_the_track(
+            moves in proptest::collection::vec(
+                (0.1f64..1.2, -0.5f64..0.5, -0.3f64..0.6, -0.2f64..0.5, any::<bool>()),
+                1..14,
+            ),
+        ) {
+            let targets: Vec<(f64, [f64; 3])> = moves
+                .iter()
+                .map(|&(t, x, y, z, pause)| (t, if pause { REST } else { [x, y, z] }))
+                .collect();
+            let right = path(REST, &targets);
+            let left: Vec<[f64; 3]> = right.iter().rev().map(|p| [-p[0], p[1], p[2]]).collect();
+            let duration = (right.len() - 1) as f64 / FPS;
+            let track = WristTrack { fps: FPS, left, right };
+            let settings = AutoStrokeSettings::default();
+            let strokes = auto_strokes(&track, &settings);
+            for s in &strokes {
+                prop_assert!(s.start_s >= 0.0 && s.end_s <= duration + 1e-9, "{s:?}");
+                prop_assert!(s.end_s - s.start_s >= settings.min_stroke_s - 1e-9, "{s:?}");
+            }
+            for pair in strokes.windows(2) {
+                prop_assert!(pair[0].end_s <= pair[1].start_s, "{pair:?}");
+            }
+        }
+
+        #[test]
+        fn arbitrary_coordinates_never_panic(
+            points in proptest::collection::vec(
+                prop_oneof![any::<f64>(), -10.0f64..10.0], 0..120,
+            ),
+            fps in prop_oneof![Just(30.0), any::<f64>()],
+        ) {
+            let frames: Vec<[f64; 3]> = points.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+            let track = WristTrack { fps, left: frames.clone(), right: frames.iter().rev().copied().collect() };
+            let _ = auto_strokes(&track, &AutoStrokeSettings::default());
+        }
     }
 }

@@ -1,0 +1,224 @@
+//! Automatic strokes against expert labels: the UCI Gesture Phase Segmentation recordings
+//! (Madeo, Lima & Peres 2013; Wagner et al. 2014; CC BY 4.0) in `../shared/data/gesture_phase_uci`.
+//!
+//! Each `*_raw.csv` holds Kinect wrist, head and spine positions per frame with the expert phase
+//! label (Rest, Preparation, Stroke, Hold, Retraction). The test turns every recording into a
+//! [`WristTrack`] the way a caller would (wrists relative to the spine, Y up, resampled to 30 fps
+//! by timestamp, split where the recording pauses for over a second), runs [`auto_strokes`] with
+//! the default settings, and scores the strokes against the labelled Stroke runs: stroke-level
+//! F1 where a prediction matches a label one-to-one at IoU ≥ 0.5, greedy by best IoU, hands
+//! ignored. The numbers are printed per video; `docs/segmentation.md` records them.
+
+use std::path::{Path, PathBuf};
+
+use expressgesture::segment::{AutoStrokeSettings, StrokeInterval, WristTrack, auto_strokes};
+
+const FPS: f64 = 30.0;
+const VIDEOS: [&str; 5] = ["a1", "a2", "a3", "b1", "b3"];
+
+/// Regression floors for the mean F1 (measured values in docs/segmentation.md). The project's
+/// target of 0.6 is not reached by either.
+const DEFAULT_FLOOR: f64 = 0.25;
+const UNSPLIT_FLOOR: f64 = 0.34;
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/gesture_phase_uci");
+    dir.join("a1_raw.csv").is_file().then_some(dir)
+}
+
+/// One stretch of a recording without a pause in its timestamps.
+struct Piece {
+    track: WristTrack,
+    labelled: Vec<(f64, f64)>,
+}
+
+struct Frame {
+    time_s: f64,
+    left: [f64; 3],
+    right: [f64; 3],
+    stroke: bool,
+}
+
+fn read_raw(path: &Path) -> Vec<Frame> {
+    let text = std::fs::read_to_string(path).expect("readable UCI file");
+    let mut frames = Vec::new();
+    for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), 20, "{}: {line}", path.display());
+        let v: Vec<f64> = cells[..19]
+            .iter()
+            .map(|c| c.trim().parse().expect("number"))
+            .collect();
+        // Kinect y grows downwards; the body frame is Y up and relative to the spine joint.
+        let rel = |k: usize| [v[k] - v[9], -(v[k + 1] - v[10]), v[k + 2] - v[11]];
+        frames.push(Frame {
+            time_s: v[18] / 1000.0,
+            left: rel(12),
+            right: rel(15),
+            stroke: cells[19].trim() == "Stroke",
+        });
+    }
+    frames
+}
+
+fn lerp(a: [f64; 3], b: [f64; 3], w: f64) -> [f64; 3] {
+    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * w)
+}
+
+fn pieces(frames: &[Frame]) -> Vec<Piece> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=frames.len() {
+        if i < frames.len() && frames[i].time_s - frames[i - 1].time_s <= 1.0 {
+            continue;
+        }
+        let part = &frames[start..i];
+        start = i;
+        let t0 = part[0].time_s;
+        let span = part[part.len() - 1].time_s - t0;
+        let count = (span * FPS).floor() as usize + 1;
+        let (mut left, mut right) = (Vec::with_capacity(count), Vec::with_capacity(count));
+        let mut j = 0;
+        for k in 0..count {
+            let t = t0 + k as f64 / FPS;
+            while j + 2 < part.len() && part[j + 1].time_s < t {
+                j += 1;
+            }
+            let (a, b) = (&part[j], &part[(j + 1).min(part.len() - 1)]);
+            let w = if b.time_s > a.time_s {
+                ((t - a.time_s) / (b.time_s - a.time_s)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            left.push(lerp(a.left, b.left, w));
+            right.push(lerp(a.right, b.right, w));
+        }
+        let mut labelled = Vec::new();
+        let mut run: Option<f64> = None;
+        for (k, f) in part.iter().enumerate() {
+            match (f.stroke, run) {
+                (true, None) => run = Some(f.time_s - t0),
+                (false, Some(s)) => {
+                    labelled.push((s, part[k - 1].time_s - t0));
+                    run = None;
+                }
+                _ => {}
+            }
+        }
+        if let Some(s) = run {
+            labelled.push((s, span));
+        }
+        out.push(Piece {
+            track: WristTrack {
+                fps: FPS,
+                left,
+                right,
+            },
+            labelled,
+        });
+    }
+    out
+}
+
+fn iou(a: (f64, f64), b: (f64, f64)) -> f64 {
+    let inter = (a.1.min(b.1) - a.0.max(b.0)).max(0.0);
+    let union = a.1.max(b.1) - a.0.min(b.0);
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+/// One-to-one matches at IoU ≥ 0.5, greedy by best IoU.
+fn matches(predicted: &[StrokeInterval], labelled: &[(f64, f64)]) -> usize {
+    let mut pairs = Vec::new();
+    for (i, p) in predicted.iter().enumerate() {
+        for (j, &l) in labelled.iter().enumerate() {
+            let u = iou((p.start_s, p.end_s), l);
+            if u >= 0.5 {
+                pairs.push((u, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let (mut used_p, mut used_l) = (vec![false; predicted.len()], vec![false; labelled.len()]);
+    let mut count = 0;
+    for (_, i, j) in pairs {
+        if !used_p[i] && !used_l[j] {
+            used_p[i] = true;
+            used_l[j] = true;
+            count += 1;
+        }
+    }
+    count
+}
+
+fn f1(matched: usize, predicted: usize, labelled: usize) -> f64 {
+    if matched == 0 {
+        return 0.0;
+    }
+    let precision = matched as f64 / predicted as f64;
+    let recall = matched as f64 / labelled as f64;
+    2.0 * precision * recall / (precision + recall)
+}
+
+/// Mean and per-video F1 of `settings` over the five recordings.
+fn score(dir: &Path, settings: &AutoStrokeSettings, name: &str) -> f64 {
+    let mut scores = Vec::new();
+    println!("{name}\nvideo  labelled  predicted  matched  F1");
+    for video in VIDEOS {
+        let frames = read_raw(&dir.join(format!("{video}_raw.csv")));
+        let (mut m, mut p, mut l) = (0, 0, 0);
+        for piece in pieces(&frames) {
+            let strokes = auto_strokes(&piece.track, settings);
+            for pair in strokes.windows(2) {
+                assert!(pair[0].end_s <= pair[1].start_s, "{video}: {pair:?}");
+            }
+            m += matches(&strokes, &piece.labelled);
+            p += strokes.len();
+            l += piece.labelled.len();
+        }
+        let score = f1(m, p, l);
+        println!("{video:5}  {l:8}  {p:9}  {m:7}  {score:.2}");
+        scores.push(score);
+    }
+    let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+    println!("mean F1 {mean:.3}\n");
+    mean
+}
+
+#[test]
+fn automatic_strokes_are_scored_against_expert_labels() {
+    let Some(dir) = data_dir() else {
+        println!("skipped: ../shared/data not present");
+        return;
+    };
+    let mean = score(&dir, &AutoStrokeSettings::default(), "default settings");
+    assert!(
+        mean >= DEFAULT_FLOOR,
+        "mean stroke F1 {mean:.3} fell below {DEFAULT_FLOOR}"
+    );
+    // Annotators label a run of repeated beats as one stroke; without the split at 2 s (which
+    // the gesture database needs) and with the annotators' minimum length the match is closer.
+    let unsplit = AutoStrokeSettings {
+        max_stroke_s: f64::INFINITY,
+        min_stroke_s: 0.5,
+        ..AutoStrokeSettings::default()
+    };
+    let mean = score(&dir, &unsplit, "max_stroke_s = inf, min_stroke_s = 0.5");
+    assert!(
+        mean >= UNSPLIT_FLOOR,
+        "mean stroke F1 {mean:.3} fell below {UNSPLIT_FLOOR}"
+    );
+}
+
+#[test]
+fn the_labels_are_read_as_the_dataset_documents_them() {
+    let Some(dir) = data_dir() else {
+        println!("skipped: ../shared/data not present");
+        return;
+    };
+    // SOURCE.md: a1 has 12 Stroke segments, b3 has 14.
+    for (video, expected) in [("a1", 12), ("b3", 14)] {
+        let frames = read_raw(&dir.join(format!("{video}_raw.csv")));
+        let count: usize = pieces(&frames).iter().map(|p| p.labelled.len()).sum();
+        assert_eq!(count, expected, "{video}");
+    }
+}
