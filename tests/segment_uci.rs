@@ -1,4 +1,8 @@
-//! Automatic strokes against expert labels: the UCI Gesture Phase Segmentation recordings
+//! Integration tests of stroke intervals: the readers on the fixture files in
+//! `tests/fixtures/segment/` (see `tests/fixtures/README-segment.md`), and automatic strokes
+//! against expert labels.
+//!
+//! The expert labels are those of the UCI Gesture Phase Segmentation recordings
 //! (Madeo, Lima & Peres 2013; Wagner et al. 2014; CC BY 4.0) in `../shared/data/gesture_phase_uci`.
 //!
 //! Each `*_raw.csv` holds Kinect wrist, head and spine positions per frame with the expert phase
@@ -11,7 +15,10 @@
 
 use std::path::{Path, PathBuf};
 
-use expressgesture::segment::{AutoStrokeSettings, StrokeInterval, WristTrack, auto_strokes};
+use expressgesture::segment::{
+    AnnotationError, AutoStrokeSettings, Hand, StrokeInterval, WristCsvErrorKind, WristTrack,
+    auto_strokes, parse_wrist_csv, read_annotation_csv, read_eaf,
+};
 
 const FPS: f64 = 30.0;
 const VIDEOS: [&str; 5] = ["a1", "a2", "a3", "b1", "b3"];
@@ -221,4 +228,76 @@ fn the_labels_are_read_as_the_dataset_documents_them() {
         let count: usize = pieces(&frames).iter().map(|p| p.labelled.len()).sum();
         assert_eq!(count, expected, "{video}");
     }
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/segment")
+        .join(name)
+}
+
+#[test]
+fn the_annotation_csv_fixture_reads_with_paths_next_to_it() {
+    let strokes = read_annotation_csv(&fixture("strokes.csv")).expect("valid fixture");
+    assert_eq!(strokes.len(), 3);
+    assert_eq!(
+        strokes[2].file.as_deref(),
+        Some(fixture("takes/take 02, second.bvh").as_path())
+    );
+    assert_eq!((strokes[0].start_s, strokes[0].end_s), (1.25, 1.9));
+    assert_eq!(strokes[0].hand, Some(Hand::Right));
+    assert_eq!(strokes[0].speaker.as_deref(), Some("anna"));
+    assert_eq!(strokes[1].label, None);
+    assert_eq!(strokes[2].label.as_deref(), Some("points \"there\""));
+}
+
+#[test]
+fn a_stroke_ending_before_it_starts_is_refused_with_its_place() {
+    let e = read_annotation_csv(&fixture("strokes_bad_end.csv")).expect_err("bad end");
+    assert!(
+        e.to_string()
+            .starts_with("line 3, column 25: expected start < end"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_eaf_fixture_reads_its_stroke_tier() {
+    let strokes = read_eaf(&fixture("gestures.eaf"), "Stroke").expect("valid fixture");
+    let times: Vec<(f64, f64)> = strokes.iter().map(|s| (s.start_s, s.end_s)).collect();
+    assert_eq!(times, vec![(1.25, 1.9), (2.5, 2.9)]);
+    assert!(strokes.iter().all(|s| s.speaker.as_deref() == Some("anna")));
+    match read_eaf(&fixture("gestures.eaf"), "Strokes") {
+        Err(AnnotationError::UnknownTier { present, .. }) => {
+            assert_eq!(present, vec!["Stroke".to_owned(), "Phase".to_owned()]);
+        }
+        other => panic!("expected an unknown-tier error, got {other:?}"),
+    }
+}
+
+#[test]
+fn the_wrist_fixture_has_its_two_strokes() {
+    let bytes = std::fs::read(fixture("wrist_two_strokes.csv")).expect("fixture");
+    let track = parse_wrist_csv(&bytes).expect("valid fixture");
+    assert!((track.fps - 30.0).abs() < 0.01, "{}", track.fps);
+    let strokes = auto_strokes(&track, &AutoStrokeSettings::default());
+    assert_eq!(strokes.len(), 2, "{strokes:?}");
+    for (s, truth) in strokes.iter().zip([(1.5, 1.9), (2.5, 2.9)]) {
+        assert!(
+            iou((s.start_s, s.end_s), truth) >= 0.5,
+            "{s:?} vs {truth:?}"
+        );
+        assert_eq!(s.hand, Hand::Right);
+    }
+}
+
+#[test]
+fn a_wrist_csv_with_a_dropped_frame_is_refused_at_the_gap() {
+    let bytes = std::fs::read(fixture("wrist_dropped_frame.csv")).expect("fixture");
+    let e = parse_wrist_csv(&bytes).expect_err("gap");
+    assert_eq!(e.line, 42);
+    assert!(
+        matches!(e.kind, WristCsvErrorKind::NonUniformStep { .. }),
+        "{e}"
+    );
 }
