@@ -21,6 +21,15 @@ pub mod timing;
 // Offline: stroke intervals in motion capture.
 pub mod segment;
 
+// Offline: motion capture — skeletons, BVH read/write, forward kinematics, the body frame.
+pub mod motion;
+
+// Offline: the five expressive parameters of a stroke.
+pub mod params;
+
+// Offline: the gesture database table file — builder, memory-mapped reader, verify.
+pub mod db;
+
 // Stage 5: slot features → predicted expressive parameters.
 pub mod model;
 
