@@ -13,7 +13,9 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::motion;
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
+use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
 
 /// Speech audio in, co-speech gesture animation out.
@@ -33,6 +35,8 @@ enum Command {
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
     Timing(TimingArgs),
+    /// Strokes found automatically in a BVH or a wrist-position CSV, as CSV `start_s,end_s,hand`.
+    Segment(SegmentArgs),
 }
 
 /// An audio file argument with its decoding limit.
@@ -91,6 +95,16 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+struct SegmentArgs {
+    /// A BVH file, or a CSV of wrist positions with the header `time,lx,ly,lz,rx,ry,rz` (time in
+    /// seconds at uniform steps; positions in any unit, pelvis-relative, Y up).
+    input: PathBuf,
+    /// Write the CSV here (atomically) instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
 /// How a command failed; decides the exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -137,6 +151,7 @@ fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
+        Command::Segment(args) => segment(&args),
     }
 }
 
@@ -162,6 +177,40 @@ fn timing(args: &TimingArgs) -> Result<(), Failure> {
         "gesture timing"
     );
     write_json(args.output.as_deref(), &timing)
+}
+
+fn segment(args: &SegmentArgs) -> Result<(), Failure> {
+    let path = &args.input;
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(Failure::Input)?;
+    let track = wrist_track(&bytes)
+        .with_context(|| format!("{}", path.display()))
+        .map_err(Failure::Input)?;
+    let strokes = segment::auto_strokes(&track, &AutoStrokeSettings::default());
+    tracing::info!(path = %path.display(), strokes = strokes.len(), "segmented");
+    write_output(
+        args.output.as_deref(),
+        segment::write_strokes_csv(&strokes).as_bytes(),
+    )
+}
+
+/// The wrists of a BVH (sniffed by its `HIERARCHY` keyword) through forward kinematics in the
+/// body frame, as `db build` computes them; otherwise a wrist-position CSV.
+fn wrist_track(bytes: &[u8]) -> anyhow::Result<segment::WristTrack> {
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64)]);
+    if !head
+        .trim_start_matches('\u{feff}')
+        .trim_start()
+        .starts_with("HIERARCHY")
+    {
+        return segment::parse_wrist_csv(bytes)
+            .context("not a BVH (no HIERARCHY at the start), so read as a wrist CSV");
+    }
+    let motion = motion::layout::to_output_layout(&motion::bvh::parse(bytes)?)?;
+    let roles = motion::JointMap::default().resolve(motion.skeleton())?;
+    let space = motion::BodySpace::resolve(&motion, None, None)?;
+    Ok(motion::wrist_track(&motion, &roles, &space))
 }
 
 /// The pitch contour of a clip with Praat's default settings.

@@ -1,6 +1,7 @@
-//! Integration tests of stroke intervals: the readers on the fixture files in
-//! `tests/fixtures/segment/` (see `tests/fixtures/README-segment.md`), and automatic strokes
-//! against expert labels.
+//! Integration tests of stroke intervals: the readers and `expressgesture segment` on the
+//! fixture files in `tests/fixtures/segment/` (see `tests/fixtures/README-segment.md`),
+//! automatic strokes against expert labels, and the stroke count of the Bandai-Namco takes that
+//! the default database is built from.
 //!
 //! The expert labels are those of the UCI Gesture Phase Segmentation recordings
 //! (Madeo, Lima & Peres 2013; Wagner et al. 2014; CC BY 4.0) in `../shared/data/gesture_phase_uci`.
@@ -14,7 +15,9 @@
 //! ignored. The numbers are printed per video; `docs/segmentation.md` records them.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
+use expressgesture::motion;
 use expressgesture::segment::{
     AnnotationError, AutoStrokeSettings, Hand, StrokeInterval, WristCsvErrorKind, WristTrack,
     auto_strokes, parse_wrist_csv, read_annotation_csv, read_eaf,
@@ -300,4 +303,144 @@ fn a_wrist_csv_with_a_dropped_frame_is_refused_at_the_gap() {
         matches!(e.kind, WristCsvErrorKind::NonUniformStep { .. }),
         "{e}"
     );
+}
+
+fn segment_cli(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+        .arg("segment")
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn parse_segment_output(csv: &str) -> Vec<(f64, f64, String)> {
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("start_s,end_s,hand"));
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            assert_eq!(c.len(), 3, "{l}");
+            (
+                c[0].parse().expect("start"),
+                c[1].parse().expect("end"),
+                c[2].to_owned(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn segment_prints_the_strokes_of_a_wrist_csv() {
+    let path = fixture("wrist_two_strokes.csv");
+    let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
+    assert_eq!(code, 0, "{stderr}");
+    let strokes = parse_segment_output(&stdout);
+    assert_eq!(strokes.len(), 2, "{stdout}");
+    for ((start, end, hand), truth) in strokes.iter().zip([(1.5, 1.9), (2.5, 2.9)]) {
+        assert!(iou((*start, *end), truth) >= 0.5, "{stdout}");
+        assert_eq!(hand, "right");
+    }
+    // The output is an annotation CSV that `db build --strokes` reads back.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("strokes.csv");
+    let (code, stdout_o, stderr) = segment_cli(&[
+        path.to_str().expect("utf-8 path"),
+        "-o",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    assert_eq!((code, stdout_o.as_str()), (0, ""), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&out).expect("written"), stdout);
+    let read_back = read_annotation_csv(&out).expect("reads back");
+    assert_eq!(read_back.len(), 2);
+    assert_eq!(read_back[0].hand, Some(Hand::Right));
+}
+
+#[test]
+fn segment_reads_a_bvh_through_forward_kinematics() {
+    let path = fixture("arm_two_strokes.bvh");
+    let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
+    assert_eq!(code, 0, "{stderr}");
+    let strokes = parse_segment_output(&stdout);
+    assert_eq!(strokes.len(), 2, "{stdout}");
+    for ((start, end, hand), truth) in strokes.iter().zip([(1.5, 2.0), (2.6, 3.1)]) {
+        assert!(iou((*start, *end), truth) >= 0.5, "{stdout}");
+        assert_eq!(hand, "right");
+    }
+}
+
+#[test]
+fn segment_refuses_bad_input_with_exit_2_and_one_error_line() {
+    let dropped = fixture("wrist_dropped_frame.csv");
+    let eaf = fixture("gestures.eaf");
+    let missing = fixture("no_such_file.csv");
+    for (path, says) in [
+        (&dropped, "line 42, column 1: time: expected uniform steps"),
+        (&eaf, "not a BVH"),
+        (&missing, "cannot read"),
+    ] {
+        let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
+        assert_eq!(code, 2, "{stderr}");
+        assert!(stdout.is_empty());
+        let last = stderr.lines().last().unwrap_or_default();
+        assert!(
+            last.starts_with("error: ") && last.contains(says),
+            "{stderr}"
+        );
+    }
+}
+
+#[test]
+fn the_bandai_takes_give_enough_single_phase_strokes_for_the_default_database() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/bandai_namco_gestures");
+    if !dir.join("manifest.csv").is_file() {
+        println!("skipped: ../shared/data not present");
+        return;
+    }
+    let settings = AutoStrokeSettings::default();
+    let mut files = Vec::new();
+    for set in ["dataset-1", "dataset-2"] {
+        for entry in std::fs::read_dir(dir.join(set)).expect("dataset folder") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "bvh") {
+                files.push(path);
+            }
+        }
+    }
+    files.sort();
+    assert_eq!(files.len(), 105);
+    let mut durations = Vec::new();
+    for path in &files {
+        let bytes = std::fs::read(path).expect("readable BVH");
+        let source = motion::bvh::parse(&bytes).expect("valid BVH");
+        let m = motion::layout::to_output_layout(&source).expect("convertible");
+        let roles = motion::JointMap::default()
+            .resolve(m.skeleton())
+            .expect("Bandai joint names");
+        let space = motion::BodySpace::resolve(&m, None, None).expect("centimetres");
+        let strokes = auto_strokes(&motion::wrist_track(&m, &roles, &space), &settings);
+        for pair in strokes.windows(2) {
+            assert!(pair[0].end_s <= pair[1].start_s, "{}", path.display());
+        }
+        durations.extend(strokes.iter().map(|s| s.end_s - s.start_s));
+    }
+    assert!(durations.len() >= 300, "{} strokes", durations.len());
+    durations.sort_by(f64::total_cmp);
+    let q = |p: f64| durations[((durations.len() - 1) as f64 * p).round() as usize];
+    println!(
+        "{} strokes from {} files; duration min {:.2} s, quartiles {:.2} / {:.2} / {:.2}, max {:.2} s",
+        durations.len(),
+        files.len(),
+        durations[0],
+        q(0.25),
+        q(0.5),
+        q(0.75),
+        q(1.0)
+    );
+    assert!(durations[0] >= settings.min_stroke_s - 1e-9);
+    assert!(q(1.0) <= settings.max_stroke_s + 1e-9);
 }
