@@ -84,3 +84,37 @@ pub fn header_crc(header: &[u8]) -> u32 {
     h.update(&header[16..]);
     h.finalize()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sections_start_on_64_byte_boundaries() {
+        assert_eq!(align_up(0), 0);
+        assert_eq!(align_up(1), 64);
+        assert_eq!(align_up(64), 64);
+        assert_eq!(align_up(65), 128);
+    }
+
+    #[test]
+    fn the_header_checksum_ignores_its_own_field_but_nothing_else() {
+        let mut h = vec![7u8; 96];
+        let base = header_crc(&h);
+        h[12..16].copy_from_slice(&[1, 2, 3, 4]);
+        assert_eq!(header_crc(&h), base);
+        h[40] ^= 1;
+        assert_ne!(header_crc(&h), base);
+    }
+
+    #[test]
+    fn section_names_round_trip_through_their_padded_form() {
+        let e = SectionEntry {
+            name: name_bytes("motion_at"),
+            crc: 0,
+            offset: 0,
+            len: 0,
+        };
+        assert_eq!(e.name_str(), "motion_at");
+    }
+}

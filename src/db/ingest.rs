@@ -624,3 +624,54 @@ pub fn auto_strokes(
         .collect();
     per_source.into_iter().flatten().collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folders_are_searched_recursively_in_sorted_order_with_paths_as_given() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("b/c")).unwrap();
+        for f in ["b/z.bvh", "b/c/a.BVH", "a.bvh", "b/notes.txt"] {
+            std::fs::write(dir.path().join(f), "x").unwrap();
+        }
+        let files = collect_inputs(&[dir.path().join("b"), dir.path().join("a.bvh")]).unwrap();
+        let given: Vec<String> = files
+            .iter()
+            .map(|f| {
+                Path::new(&f.given)
+                    .strip_prefix(dir.path())
+                    .unwrap()
+                    .display()
+                    .to_string()
+            })
+            .collect();
+        assert_eq!(given, ["b/c/a.BVH", "b/z.bvh", "a.bvh"]);
+        let empty = tempfile::tempdir().unwrap();
+        assert!(matches!(
+            collect_inputs(&[empty.path().to_path_buf()]),
+            Err(IngestError::NoInputs)
+        ));
+        assert!(matches!(
+            collect_inputs(&[dir.path().join("missing")]),
+            Err(IngestError::Io { .. })
+        ));
+    }
+
+    #[test]
+    fn a_licence_file_next_to_or_above_a_source_is_found() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("set/takes")).unwrap();
+        std::fs::write(
+            dir.path().join("set/LICENSE-CC-BY-NC-4.0.txt"),
+            "\nAttribution-NonCommercial 4.0 International\n",
+        )
+        .unwrap();
+        let l = find_license(&dir.path().join("set/takes/x.bvh")).unwrap();
+        assert_eq!(
+            l,
+            "Attribution-NonCommercial 4.0 International (LICENSE-CC-BY-NC-4.0.txt)"
+        );
+    }
+}

@@ -157,6 +157,23 @@ pub fn to_output_layout(m: &Motion) -> Result<Motion, LayoutError> {
         None
     };
 
+    // Whether each joint's rotation channels are already in the common order, decided once
+    // rather than per frame.
+    let same_order: Vec<bool> = src
+        .joints()
+        .iter()
+        .map(|j| {
+            let mut axes = j
+                .channels
+                .iter()
+                .filter(|c| c.is_rotation())
+                .map(|c| c.axis());
+            axes.next() == Some(order[0])
+                && axes.next() == Some(order[1])
+                && axes.next() == Some(order[2])
+                && axes.next().is_none()
+        })
+        .collect();
     let out_c = skeleton.channel_count();
     let mut values = Vec::with_capacity(out_c * m.frames());
     for f in 0..m.frames() {
@@ -167,13 +184,7 @@ pub fn to_output_layout(m: &Motion) -> Result<Motion, LayoutError> {
             }
             let first = src.first_channel(i);
             let vals = &row[first..first + j.channels.len()];
-            let rot_axes: Vec<usize> = j
-                .channels
-                .iter()
-                .filter(|c| c.is_rotation())
-                .map(|c| c.axis())
-                .collect();
-            let same_order = rot_axes.as_slice() == order;
+            let same_order = same_order[i];
             let copied: Option<[f64; 3]> = same_order.then(|| {
                 let mut a = [0.0; 3];
                 let mut k = 0;
