@@ -184,3 +184,71 @@ proptest! {
         let _ = bvh::parse(&b);
     }
 }
+
+/// A standing skeleton (cm) with both arms along ±X from shoulders at 140 cm; the right arm's
+/// shoulder channels are `Xrotation Zrotation Yrotation`, everything else Z X Y. `frame(f)`
+/// gives (hips x, right shoulder X, right shoulder Z, right elbow Z) per frame.
+fn arm_bvh(frames: usize, fps: f64, frame: impl Fn(usize) -> [f64; 4]) -> Motion {
+    let mut s = String::from(
+        "HIERARCHY\nROOT Hips\n{\n OFFSET 0 90 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n \
+         JOINT Spine\n {\n  OFFSET 0 50 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  \
+         JOINT Head\n  {\n   OFFSET 0 30 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   End Site\n   {\n    OFFSET 0 0 0\n   }\n  }\n  \
+         JOINT RightArm\n  {\n   OFFSET -15 0 0\n   CHANNELS 3 Xrotation Zrotation Yrotation\n   \
+         JOINT RightForeArm\n   {\n    OFFSET -30 0 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    \
+         JOINT RightHand\n    {\n     OFFSET -30 0 0\n     CHANNELS 3 Zrotation Xrotation Yrotation\n     End Site\n     {\n      OFFSET -5 0 0\n     }\n    }\n   }\n  }\n  \
+         JOINT LeftArm\n  {\n   OFFSET 15 0 0\n   CHANNELS 3 Zrotation Xrotation Yrotation\n   \
+         JOINT LeftForeArm\n   {\n    OFFSET 30 0 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    \
+         JOINT LeftHand\n    {\n     OFFSET 30 0 0\n     CHANNELS 3 Zrotation Xrotation Yrotation\n     End Site\n     {\n      OFFSET 5 0 0\n     }\n    }\n   }\n  }\n }\n \
+         JOINT Leg\n {\n  OFFSET 0 -90 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 0 0\n  }\n }\n}\n",
+    );
+    s.push_str(&format!(
+        "MOTION\nFrames: {frames}\nFrame Time: {}\n",
+        1.0 / fps
+    ));
+    for f in 0..frames {
+        let [hx, sx, sz, ez] = frame(f);
+        s.push_str(&format!(
+            "{hx} 90 0 0 0 0  0 0 0  0 0 0  {sx} {sz} 0  {ez} 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0\n"
+        ));
+    }
+    bvh::parse(s.as_bytes()).unwrap()
+}
+
+fn track_of(m: &Motion) -> expressgesture::motion::BodyTrack {
+    let roles = JointMap::default().resolve(m.skeleton()).unwrap();
+    let space = expressgesture::motion::BodySpace::resolve(m, None, None).unwrap();
+    assert_eq!(space.unit, expressgesture::motion::Unit::Cm);
+    expressgesture::motion::BodyTrack::new(m, &roles, &space)
+}
+
+#[test]
+fn a_straight_arm_swinging_at_a_known_rate_has_the_known_path_and_speed() {
+    // The right arm (60 cm shoulder to wrist) turns 3° per frame about Z at 30 fps (90°/s) for
+    // 1 s while the hips walk sideways: the wrist moves 30 chords of a 0.60 m circle.
+    let m = arm_bvh(31, 30.0, |f| [2.0 * f as f64, 0.0, 3.0 * f as f64, 0.0]);
+    let t = track_of(&m);
+    let p = expressgesture::params::stroke_params(&t, 0, 30).unwrap();
+    let size = 30.0 * 2.0 * 0.60 * (1.5_f64).to_radians().sin();
+    assert_eq!(p.hand, expressgesture::segment::Hand::Right);
+    assert!(
+        (p.values[2] - size).abs() < 1e-9,
+        "{} vs {size}",
+        p.values[2]
+    );
+    assert!((p.values[0] - size).abs() < 1e-9);
+    assert!(p.values[1].abs() < 1e-6, "constant speed: {}", p.values[1]);
+    // A straight arm has no swivel plane; the skeleton has no fingers.
+    assert!(p.values[3].is_nan() && p.values[4].is_nan());
+}
+
+#[test]
+fn an_elbow_turned_about_the_shoulder_wrist_axis_has_that_swivel() {
+    // Upper arm 30° below the horizontal, elbow bent 60° so the wrist sits on the shoulder's
+    // X axis; turning the shoulder about X by φ swings the elbow about that axis by φ.
+    for phi in [0.0, 20.0, 45.0, 90.0, 150.0] {
+        let m = arm_bvh(3, 30.0, |_| [0.0, phi, 30.0, -60.0]);
+        let t = track_of(&m);
+        let sw = expressgesture::params::swivel(&t.right, 0, 2);
+        assert!((sw - phi).abs() < 1e-9, "{phi} -> {sw}");
+    }
+}
