@@ -362,10 +362,11 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
                 )));
             }
         }
-        let total = u64::from(u32_at(b, ranges[MOTION_AT].start + 4 * n));
-        if Some(entries[MOTION].len) != total.checked_mul(4 * ch) {
+        // Whole frames only; that the index's last entry matches is checked by `verify` (and
+        // every read is bounds-checked), so opening touches no page past the metadata.
+        if !entries[MOTION].len.is_multiple_of(4 * ch.max(1)) {
             return Err(corrupt(format!(
-                "section 'motion': expected {total} frames of {ch} values, found {} bytes",
+                "section 'motion': expected whole frames of {ch} values, found {} bytes",
                 entries[MOTION].len
             )));
         }
@@ -699,6 +700,14 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
             return Err(corrupt(
                 "section 'motion_at' is not a non-decreasing index from 0",
             ));
+        }
+        let ch = self.meta.motion.channels_per_frame as usize;
+        let total = at.last().map_or(0, |&t| t as usize);
+        if self.col::<f32>(MOTION).len() != total * ch {
+            return Err(corrupt(format!(
+                "section 'motion': expected {total} frames of {ch} values, found {} values",
+                self.col::<f32>(MOTION).len()
+            )));
         }
         for id in 0..self.n {
             self.stroke_motion(id)?;
