@@ -3,7 +3,7 @@
 use std::fs::File;
 use std::path::Path;
 
-use memmap2::Mmap;
+use memmap2::{Advice, Mmap};
 
 use super::{DbError, GestureDb};
 
@@ -19,7 +19,14 @@ pub fn open_mmap(path: &Path) -> Result<GestureDb<Mmap>, DbError> {
     };
     let file = File::open(path).map_err(io)?;
     let map = map_read_only(&file).map_err(io)?;
-    GestureDb::open(map)
+    // Opening touches two pages (header, metadata). Without this hint the first fault on a cold
+    // file starts the kernel's mmap read-ahead of a large window, which costs milliseconds on a
+    // busy disk; afterwards normal read-ahead suits column scans. The hints are only advice, so
+    // a kernel that refuses them changes nothing but speed.
+    let _ = map.advise(Advice::Random);
+    let db = GestureDb::open(map)?;
+    let _ = db.storage().advise(Advice::Normal);
+    Ok(db)
 }
 
 // SAFETY: a memory map aliases the file, so the mapped bytes change (or pages vanish, raising

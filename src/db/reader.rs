@@ -384,6 +384,11 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         bytemuck::cast_slice(&self.data.as_ref()[self.ranges[s].clone()])
     }
 
+    /// The bytes the table is read from (e.g. the memory map).
+    pub fn storage(&self) -> &D {
+        &self.data
+    }
+
     /// The metadata.
     pub fn meta(&self) -> &Metadata {
         &self.meta
