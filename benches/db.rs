@@ -80,15 +80,17 @@ fn synthetic(n: usize, frames: usize, motion: &Motion) -> Vec<u8> {
     b.finish()
 }
 
-fn rss_kib() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmRSS:"))
-                .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-        })
-        .unwrap_or(0)
+/// (RssAnon, RssFile) of this process in KiB: heap versus mapped file pages.
+fn rss_kib() -> (u64, u64) {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+            .unwrap_or(0)
+    };
+    (field("RssAnon:"), field("RssFile:"))
 }
 
 fn benches(c: &mut Criterion) {
@@ -109,20 +111,25 @@ fn benches(c: &mut Criterion) {
     }
 
     // Resident memory around an mmap open of the big table (the bytes above were dropped).
-    let before = rss_kib();
+    let (anon0, file0) = rss_kib();
     let t = Instant::now();
     let db = open_mmap(&big_path).unwrap();
     let open_time = t.elapsed();
-    let after_open = rss_kib();
+    let (anon1, file1) = rss_kib();
+    black_box(db.gesture(123_456).unwrap());
+    let (anon2, file2) = rss_kib();
     let s: f32 = db.raw(Parameter::Velocity).iter().sum();
     black_box(s);
-    let after_column = rss_kib();
+    let (anon3, file3) = rss_kib();
     eprintln!(
-        "1,000,000 strokes: first open {:?}; VmRSS {} KiB before, +{} KiB after open, +{} KiB after summing one 4 MB column",
-        open_time,
-        before,
-        after_open.saturating_sub(before),
-        after_column.saturating_sub(before)
+        "1,000,000 strokes: first open {open_time:?}; resident memory growth (heap / mapped file, KiB): \
+         after open +{} / +{}, after one gesture entry +{} / +{}, after summing one 4 MB column +{} / +{}",
+        anon1.saturating_sub(anon0),
+        file1.saturating_sub(file0),
+        anon2.saturating_sub(anon0),
+        file2.saturating_sub(file0),
+        anon3.saturating_sub(anon0),
+        file3.saturating_sub(file0),
     );
     drop(db);
 
