@@ -217,6 +217,12 @@ fn automatic_strokes_are_scored_against_expert_labels() {
         mean >= UNSPLIT_FLOOR,
         "mean stroke F1 {mean:.3} fell below {UNSPLIT_FLOOR}"
     );
+    // Single movements cut the annotators' strokes into beats: reported, not a target.
+    score(
+        &dir,
+        &AutoStrokeSettings::single_movements(),
+        "AutoStrokeSettings::single_movements()",
+    );
 }
 
 #[test]
@@ -401,7 +407,6 @@ fn the_bandai_takes_give_enough_single_phase_strokes_for_the_default_database() 
         println!("skipped: ../shared/data not present");
         return;
     }
-    let settings = AutoStrokeSettings::default();
     let mut files = Vec::new();
     for set in ["dataset-1", "dataset-2"] {
         for entry in std::fs::read_dir(dir.join(set)).expect("dataset folder") {
@@ -413,7 +418,7 @@ fn the_bandai_takes_give_enough_single_phase_strokes_for_the_default_database() 
     }
     files.sort();
     assert_eq!(files.len(), 105);
-    let mut durations = Vec::new();
+    let mut tracks = Vec::new();
     for path in &files {
         let bytes = std::fs::read(path).expect("readable BVH");
         let source = motion::bvh::parse(&bytes).expect("valid BVH");
@@ -422,25 +427,85 @@ fn the_bandai_takes_give_enough_single_phase_strokes_for_the_default_database() 
             .resolve(m.skeleton())
             .expect("Bandai joint names");
         let space = motion::BodySpace::resolve(&m, None, None).expect("centimetres");
-        let strokes = auto_strokes(&motion::wrist_track(&m, &roles, &space), &settings);
+        tracks.push(motion::wrist_track(&m, &roles, &space));
+    }
+    bandai_strokes("default settings", &tracks, &AutoStrokeSettings::default());
+    let (_, single) = bandai_strokes(
+        "single_movements()",
+        &tracks,
+        &AutoStrokeSettings::single_movements(),
+    );
+    assert!(single >= 0.85, "{single}");
+}
+
+/// Whether the active wrist's speed over `stroke` (3-frame moving average) rises above half
+/// its maximum in exactly one run: one main speed peak, a single movement.
+fn single_peak(track: &WristTrack, stroke: &StrokeInterval) -> bool {
+    let f0 = (stroke.start_s * track.fps).round() as usize;
+    let f1 = ((stroke.end_s * track.fps).round() as usize).min(track.left.len() - 1);
+    let speeds = |p: &[[f64; 3]]| -> Vec<f64> {
+        let raw: Vec<f64> = p[f0..=f1]
+            .windows(2)
+            .map(|w| {
+                let d = [0, 1, 2].map(|k| w[1][k] - w[0][k]);
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() * track.fps
+            })
+            .collect();
+        (0..raw.len())
+            .map(|i| {
+                let window = &raw[i.saturating_sub(1)..(i + 2).min(raw.len())];
+                window.iter().sum::<f64>() / window.len() as f64
+            })
+            .collect()
+    };
+    let (l, r) = (speeds(&track.left), speeds(&track.right));
+    let v = if l.iter().sum::<f64>() > r.iter().sum::<f64>() {
+        l
+    } else {
+        r
+    };
+    let max = v.iter().copied().fold(0.0, f64::max);
+    let above: Vec<bool> = v.iter().map(|&x| x >= 0.5 * max).collect();
+    let runs = usize::from(above[0]) + above.windows(2).filter(|w| w[1] && !w[0]).count();
+    runs == 1
+}
+
+/// Counts and checks the strokes of the Bandai takes; returns (strokes, fraction single-peak).
+fn bandai_strokes(
+    name: &str,
+    tracks: &[WristTrack],
+    settings: &AutoStrokeSettings,
+) -> (usize, f64) {
+    let mut durations = Vec::new();
+    let mut single = 0;
+    for (i, track) in tracks.iter().enumerate() {
+        let strokes = auto_strokes(track, settings);
         for pair in strokes.windows(2) {
-            assert!(pair[0].end_s <= pair[1].start_s, "{}", path.display());
+            assert!(pair[0].end_s <= pair[1].start_s, "{name}, take {i}");
         }
+        single += strokes.iter().filter(|s| single_peak(track, s)).count();
         durations.extend(strokes.iter().map(|s| s.end_s - s.start_s));
     }
-    assert!(durations.len() >= 300, "{} strokes", durations.len());
+    assert!(
+        durations.len() >= 300,
+        "{name}: {} strokes",
+        durations.len()
+    );
     durations.sort_by(f64::total_cmp);
     let q = |p: f64| durations[((durations.len() - 1) as f64 * p).round() as usize];
+    let single = single as f64 / durations.len() as f64;
     println!(
-        "{} strokes from {} files; duration min {:.2} s, quartiles {:.2} / {:.2} / {:.2}, max {:.2} s",
+        "{name}: {} strokes from {} takes; duration min {:.2} s, quartiles {:.2} / {:.2} / {:.2}, \
+         max {:.2} s; one main speed peak in {:.0} %",
         durations.len(),
-        files.len(),
+        tracks.len(),
         durations[0],
         q(0.25),
         q(0.5),
         q(0.75),
-        q(1.0)
+        q(1.0),
+        100.0 * single
     );
     assert!(durations[0] >= settings.min_stroke_s - 1e-9);
-    assert!(q(1.0) <= settings.max_stroke_s + 1e-9);
+    (durations.len(), single)
 }

@@ -101,6 +101,19 @@ pub struct SettingsError {
 }
 
 impl AutoStrokeSettings {
+    /// Settings that cut strokes down to single movements: every stroke longer than 0.6 s is
+    /// split at its velocity minima, so one swing of a wave or one beat is one stroke (strokes
+    /// of 0.2 s and longer are kept). For a gesture database whose strokes must each carry one
+    /// speed peak; the defaults instead follow how annotators mark stroke phases, repeated beats
+    /// included (see `docs/segmentation.md` for both on the same data).
+    pub fn single_movements() -> Self {
+        Self {
+            max_stroke_s: 0.6,
+            min_stroke_s: 0.2,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field's range.
     ///
     /// # Errors
@@ -656,6 +669,34 @@ mod tests {
         }
         for pair in strokes.windows(2) {
             assert!(pair[0].end_s <= pair[1].start_s, "{pair:?}");
+        }
+    }
+
+    #[test]
+    fn single_movement_settings_give_one_stroke_per_beat() {
+        let mut moves = vec![(1.0, REST), (0.5, GESTURE), (0.5, GESTURE)];
+        for k in 0..5 {
+            moves.push((0.5, if k % 2 == 0 { SIDE } else { GESTURE }));
+        }
+        moves.extend([(0.5, SIDE), (0.5, REST), (1.0, REST)]);
+        let right = path(REST, &moves);
+        let track = WristTrack {
+            fps: FPS,
+            left: still(right.len()),
+            right,
+        };
+        let settings = AutoStrokeSettings::single_movements();
+        let strokes = auto_strokes(&track, &settings);
+        assert!(strokes.len() >= 4, "{strokes:?}");
+        for s in &strokes {
+            assert!(s.end_s - s.start_s <= settings.max_stroke_s + 1e-9, "{s:?}");
+        }
+        // Each beat starts and ends at a velocity minimum: the cuts fall where one beat meets the
+        // next, 0.5 s apart.
+        for pair in strokes.windows(2) {
+            let cut = pair[0].end_s;
+            let nearest = ((cut - 2.0) / 0.5).round() * 0.5 + 2.0;
+            assert!((cut - nearest).abs() < 0.1, "{strokes:?}");
         }
     }
 
