@@ -20,8 +20,9 @@
 //!    within `snap_s` of a velocity minimum moves onto it, since preparation and stroke are
 //!    usually separate movements.
 //! 4. A stroke longer than `max_stroke_s` is split at its deepest velocity minima (each of at
-//!    least `split_prominence` relative depth) into single movements, because a stroke longer
-//!    than any slot window can never be placed by the matcher.
+//!    least `split_prominence` relative depth), because a stroke longer than any slot window can
+//!    never be placed by the matcher. [`AutoStrokeSettings::single_movements`] lowers the limit
+//!    so that each swing or beat becomes its own stroke.
 //! 5. Strokes shorter than `min_stroke_s` are dropped. The hand is the one with the longer path,
 //!    or `both` when the other's path is at least `both_hands_ratio` of it.
 //!
@@ -213,7 +214,7 @@ impl AutoStrokeSettings {
     }
 }
 
-/// One wrist after smoothing: positions, speed per frame, distance from its rest position.
+/// One wrist after smoothing: its speed per frame and its distance from its rest position.
 struct Wrist {
     speed: Vec<f64>,
     rest_distance: Vec<f64>,

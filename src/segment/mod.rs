@@ -2,8 +2,8 @@
 //!
 //! Three ways in, one shape out. [`read_annotation_csv`] and [`read_eaf`] read what people
 //! annotated (annotation CSV, ELAN tier) into [`AnnotatedStroke`]s; [`auto_strokes`] finds strokes
-//! in a [`WristTrack`] from wrist speed alone (the method and its thresholds are in
-//! `docs/segmentation.md`); [`parse_wrist_csv`] reads the wrist-position CSV that
+//! in a [`WristTrack`] from the wrists' speed and distance from rest (the method, its thresholds
+//! and its measured accuracy are in `docs/segmentation.md`); [`parse_wrist_csv`] reads the wrist-position CSV that
 //! `expressgesture segment` accepts. [`write_strokes_csv`] prints strokes as `start_s,end_s,hand`,
 //! which [`parse_annotation_csv`] reads back.
 
