@@ -20,8 +20,9 @@
 //!    within `snap_s` of a velocity minimum moves onto it, since preparation and stroke are
 //!    usually separate movements.
 //! 4. A stroke longer than `max_stroke_s` is split at its deepest velocity minima (each of at
-//!    least `split_prominence` relative depth) into single movements, because a stroke longer
-//!    than any slot window can never be placed by the matcher.
+//!    least `split_prominence` relative depth), because a stroke longer than any slot window can
+//!    never be placed by the matcher. [`AutoStrokeSettings::single_movements`] lowers the limit
+//!    so that each swing or beat becomes its own stroke.
 //! 5. Strokes shorter than `min_stroke_s` are dropped. The hand is the one with the longer path,
 //!    or `both` when the other's path is at least `both_hands_ratio` of it.
 //!
@@ -101,6 +102,19 @@ pub struct SettingsError {
 }
 
 impl AutoStrokeSettings {
+    /// Settings that cut strokes down to single movements: every stroke longer than 0.6 s is
+    /// split at its velocity minima, so one swing of a wave or one beat is one stroke (strokes
+    /// of 0.2 s and longer are kept). For a gesture database whose strokes must each carry one
+    /// speed peak; the defaults instead follow how annotators mark stroke phases, repeated beats
+    /// included (see `docs/segmentation.md` for both on the same data).
+    pub fn single_movements() -> Self {
+        Self {
+            max_stroke_s: 0.6,
+            min_stroke_s: 0.2,
+            ..Self::default()
+        }
+    }
+
     /// Checks every field's range.
     ///
     /// # Errors
@@ -200,7 +214,7 @@ impl AutoStrokeSettings {
     }
 }
 
-/// One wrist after smoothing: positions, speed per frame, distance from its rest position.
+/// One wrist after smoothing: its speed per frame and its distance from its rest position.
 struct Wrist {
     speed: Vec<f64>,
     rest_distance: Vec<f64>,
@@ -656,6 +670,34 @@ mod tests {
         }
         for pair in strokes.windows(2) {
             assert!(pair[0].end_s <= pair[1].start_s, "{pair:?}");
+        }
+    }
+
+    #[test]
+    fn single_movement_settings_give_one_stroke_per_beat() {
+        let mut moves = vec![(1.0, REST), (0.5, GESTURE), (0.5, GESTURE)];
+        for k in 0..5 {
+            moves.push((0.5, if k % 2 == 0 { SIDE } else { GESTURE }));
+        }
+        moves.extend([(0.5, SIDE), (0.5, REST), (1.0, REST)]);
+        let right = path(REST, &moves);
+        let track = WristTrack {
+            fps: FPS,
+            left: still(right.len()),
+            right,
+        };
+        let settings = AutoStrokeSettings::single_movements();
+        let strokes = auto_strokes(&track, &settings);
+        assert!(strokes.len() >= 4, "{strokes:?}");
+        for s in &strokes {
+            assert!(s.end_s - s.start_s <= settings.max_stroke_s + 1e-9, "{s:?}");
+        }
+        // Each beat starts and ends at a velocity minimum: the cuts fall where one beat meets the
+        // next, 0.5 s apart.
+        for pair in strokes.windows(2) {
+            let cut = pair[0].end_s;
+            let nearest = ((cut - 2.0) / 0.5).round() * 0.5 + 2.0;
+            assert!((cut - nearest).abs() < 0.1, "{strokes:?}");
         }
     }
 
