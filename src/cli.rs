@@ -63,7 +63,8 @@ struct DbBuildArgs {
     /// output of `segment`.
     #[arg(long, value_name = "FILE")]
     strokes: Option<PathBuf>,
-    /// Find strokes automatically in every input (as `segment` does).
+    /// Find strokes automatically in every input: the `segment` detector cut down to single
+    /// movements (one swing or beat per stroke, `AutoStrokeSettings::single_movements`).
     #[arg(long)]
     auto_strokes: bool,
     /// The ELAN tier holding the strokes (for an .eaf --strokes file).
@@ -362,10 +363,12 @@ fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
             )
         }
         (None, _) => {
-            let settings = crate::segment::AutoStrokeSettings::default();
+            // A database wants one speed peak per stroke; the segmenter's defaults keep a
+            // wave's repeated swings together, as annotators mark stroke phases.
+            let settings = crate::segment::AutoStrokeSettings::single_movements();
             (
                 ingest::auto_strokes(&sources, &settings),
-                serde_json::json!({"strokes": "auto (segment::auto_strokes, default settings)"}),
+                serde_json::json!({"strokes": "auto (segment::auto_strokes, AutoStrokeSettings::single_movements())"}),
             )
         }
     };
