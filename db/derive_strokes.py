@@ -7,6 +7,11 @@ minima of the smoothed speed. A phase is a stroke candidate when its peak smooth
 frames where the smoothed speed is >= 25 % of the phase's peak, and kept if it then lasts
 0.2-2.0 s. Candidates of the two wrists that overlap are resolved in favour of the one with the
 longer path; the result never overlaps.
+
+Throw-away, kept for the record. Input: /tmp/wr/<take>.csv per take, columns f,lx,ly,lz,rx,ry,rz:
+the body-frame wrist positions (metres, per frame) that `motion::wrist_track` computes, exported
+by a scratch program. Usage: derive_strokes.py OUT.csv [SMOOTHING_FRAMES]; OUT's `file` column is
+relative to the data folder (db/strokes-bandai.csv prefixes ../../shared/data/bandai_namco_gestures/).
 """
 import glob, os, sys, numpy as np
 FPS = 30.0
