@@ -481,8 +481,15 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
     for s in &summary.speakers {
         let _ = writeln!(out, "  speaker     {} ({} gestures)", s.name, s.gestures);
     }
-    let _ = writeln!(out, "  sources     {}", summary.sources.len());
     let _ = writeln!(out, "  license     {}", summary.license);
+    let _ = writeln!(out, "  sources     {}", summary.sources.len());
+    for s in &summary.sources {
+        let _ = writeln!(
+            out,
+            "    {} ({} frames, {} gestures; {})",
+            s.path, s.frames, s.gestures, s.license
+        );
+    }
     for g in &gestures {
         let _ = writeln!(
             out,
