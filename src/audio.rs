@@ -163,6 +163,16 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
     }
 
     let mono = match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Int, 16) if wav_format(bytes) == Some((0x0001, 16)) => {
+            // The common case, read straight from the data chunk: hound has parsed the header
+            // and left its cursor at the first sample.
+            let data_start = reader.into_inner().position() as usize;
+            pcm16_to_mono(
+                bytes.get(data_start..).unwrap_or_default(),
+                channels,
+                declared,
+            )?
+        }
         (hound::SampleFormat::Float, 32) => {
             mix_to_mono(reader.into_samples::<f32>(), channels, declared, |s| s)?
         }
@@ -244,6 +254,29 @@ where
         return Err(AudioError::Truncated { declared, decoded });
     }
     Ok(mono)
+}
+
+/// 16-bit little-endian PCM → mono, refusing a data chunk that ends early.
+fn pcm16_to_mono(data: &[u8], channels: usize, declared: u64) -> Result<Vec<f32>, AudioError> {
+    let available = (data.len() / 2) as u64;
+    if available < declared {
+        return Err(AudioError::Truncated {
+            declared,
+            decoded: available,
+        });
+    }
+    let samples = &data[..declared as usize * 2];
+    let scale = 1.0 / (32768.0 * channels as f64);
+    Ok(samples
+        .chunks_exact(2 * channels)
+        .map(|frame| {
+            let sum: i32 = frame
+                .chunks_exact(2)
+                .map(|b| i32::from(i16::from_le_bytes([b[0], b[1]])))
+                .sum();
+            (f64::from(sum) * scale) as f32
+        })
+        .collect())
 }
 
 /// Resamples to [`ANALYSIS_RATE_HZ`] with rubato's FFT resampler (delay compensated, so sample

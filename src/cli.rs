@@ -14,8 +14,8 @@ use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
 use crate::matching::MatchMode;
-use crate::pipeline::{Engine, GenerateRequest, PipelineError};
 use crate::motion;
+use crate::pipeline::{Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
@@ -683,6 +683,14 @@ pub fn write_output(path: Option<&Path>, bytes: &[u8]) -> Result<(), Failure> {
         Failure::Input(anyhow::Error::new(e).context(format!("cannot write {}", path.display())))
     };
     let mut file = tempfile::NamedTempFile::new_in(folder).map_err(unwritable)?;
+    // Temporary files are created owner-only; the result is an ordinary output file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        file.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(unwritable)?;
+    }
     file.write_all(bytes).map_err(unwritable)?;
     file.persist(path).map_err(|e| unwritable(e.error))?;
     Ok(())

@@ -225,7 +225,10 @@ pub fn synthesize_into(
         "strokes have frames"
     );
     let joints = rig.rest.len();
-    assert!(joints > 0 && out.len().is_multiple_of(joints), "whole frames");
+    assert!(
+        joints > 0 && out.len().is_multiple_of(joints),
+        "whole frames"
+    );
     let oscillators = sway_oscillators(rig.sway_joints.len(), sway);
     let angle = sway.amplitude_deg.to_radians();
     let mut cursor = 0usize;
