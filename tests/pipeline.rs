@@ -160,33 +160,81 @@ fn the_animation_covers_the_audio_and_the_schedule_is_consistent() {
     );
 }
 
-#[test]
-fn boundaries_are_no_faster_than_the_mocap_strokes() {
-    let engine = engine();
-    let clip = example();
-    let (schedule, motion) = engine.run(&clip, &GenerateRequest::default()).unwrap();
+/// Peak joint angular speed (°/s) over the frame pairs that straddle a phase boundary, and over
+/// the frame pairs lying wholly inside the (mocap) strokes.
+fn boundary_and_stroke_peaks(schedule: &Schedule, motion: &Motion) -> (f64, f64) {
     let fps = schedule.fps;
-    let rot = rotations(&motion);
-    let frame_of = |t: f64| ((t * fps).round().max(0.0) as usize).min(motion.frames() - 2);
+    let rot = rotations(motion);
+    let last_pair = motion.frames() - 2;
     let mut inside = 0.0f64;
     let mut boundary = 0.0f64;
     for g in &schedule.gestures {
-        let (a, b) = (frame_of(g.stroke.start_s), frame_of(g.stroke.end_s));
-        for f in a + 1..b.saturating_sub(1) {
-            inside = inside.max(peak_speed(&rot, f, fps));
+        // Pairs (k, k + 1) with start ≤ k/fps and (k + 1)/fps ≤ end.
+        let first = (g.stroke.start_s * fps).ceil().max(0.0) as usize;
+        let last = ((g.stroke.end_s * fps).floor() as usize)
+            .saturating_sub(1)
+            .min(last_pair);
+        for k in first..=last {
+            inside = inside.max(peak_speed(&rot, k, fps));
         }
         let mut times = vec![g.preparation.start_s, g.stroke.start_s, g.stroke.end_s];
         if let Some(r) = g.retraction {
             times.push(r.end_s);
         }
-        for t in times {
-            let f = frame_of(t);
-            for k in f.saturating_sub(1)..=(f + 1).min(motion.frames() - 2) {
-                boundary = boundary.max(peak_speed(&rot, k, fps));
-            }
+        for t in times.into_iter().filter(|&t| t > 0.0) {
+            let k = ((t * fps).floor() as usize).min(last_pair);
+            boundary = boundary.max(peak_speed(&rot, k, fps));
         }
     }
+    (boundary, inside)
+}
+
+#[test]
+fn boundaries_are_no_faster_than_the_mocap_strokes() {
+    let engine = engine();
+    let (schedule, motion) = engine.run(&example(), &GenerateRequest::default()).unwrap();
+    let (boundary, inside) = boundary_and_stroke_peaks(&schedule, &motion);
     assert!(inside > 0.0);
+    assert!(
+        boundary <= inside,
+        "boundary peak {boundary:.1}°/s above in-stroke peak {inside:.1}°/s"
+    );
+}
+
+#[test]
+fn four_minutes_of_speech_give_varied_gestures_at_conversational_rate() {
+    let path = root().join("../shared/data/speech_ljspeech_coqui/LJ001_0001-0032_concat_16k.wav");
+    if !path.exists() {
+        eprintln!("skipped: ../shared/data not present");
+        return;
+    }
+    let clip = decode_file(&path, &DecodeLimits::default()).unwrap();
+    let (schedule, motion) = engine().run(&clip, &GenerateRequest::default()).unwrap();
+    let n = schedule.gestures.len();
+    let mut ids: Vec<u32> = schedule
+        .gestures
+        .iter()
+        .map(|g| g.matched.gesture_id)
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let (boundary, inside) = boundary_and_stroke_peaks(&schedule, &motion);
+    eprintln!(
+        "{:.1} s: {n} gestures, {:.2} s per gesture, {} unique ({:.1} %), boundary peak {boundary:.0}°/s, in-stroke peak {inside:.0}°/s, {} warnings",
+        clip.duration_s(),
+        clip.duration_s() / n as f64,
+        ids.len(),
+        100.0 * ids.len() as f64 / n as f64,
+        schedule.warnings.len()
+    );
+    check_schedule(&schedule, clip.duration_s());
+    let rate = clip.duration_s() / n as f64;
+    assert!((1.2..=2.0).contains(&rate), "{rate} s per gesture");
+    assert!(
+        ids.len() as f64 >= 0.95 * n as f64,
+        "{} unique of {n}",
+        ids.len()
+    );
     assert!(
         boundary <= inside,
         "boundary peak {boundary:.1}°/s above in-stroke peak {inside:.1}°/s"
