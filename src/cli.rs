@@ -35,6 +35,8 @@ pub struct Cli {
 enum Command {
     /// The whole pipeline offline: speech in, BVH animation (and optionally the Schedule JSON) out.
     Generate(GenerateArgs),
+    /// Train a speech→parameter model on paired speech + motion (ridge, CV grouped by recording).
+    Train(TrainArgs),
     /// Pitch contour (Praat To Pitch (ac), default settings) as CSV `time,f0` (0 = unvoiced).
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
@@ -307,6 +309,74 @@ struct SegmentArgs {
     output: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// CSV `audio,bvh,strokes`, one time-aligned recording per row (paths relative to it;
+    /// `strokes` an annotation CSV or `auto`).
+    #[arg(long)]
+    pairs: PathBuf,
+    /// Write the model file here (atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Feature set: eGeMAPSv02 (`egemaps`, 88) or GeMAPSv01b (`gemaps`, 62).
+    #[arg(long, default_value = "egemaps")]
+    set: String,
+    /// Cross-validation folds, grouped by recording (at least 2).
+    #[arg(long, default_value_t = 5)]
+    folds: usize,
+    /// A JSON joint-name map for skeletons the defaults do not recognise.
+    #[arg(long)]
+    joint_map: Option<PathBuf>,
+}
+
+fn train(args: &TrainArgs) -> Result<(), Failure> {
+    let set: crate::gemaps::FeatureSet = args.set.parse().map_err(Failure::input)?;
+    let joint_map = match &args.joint_map {
+        None => motion::JointMap::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))
+                .map_err(Failure::Input)?;
+            motion::JointMap::from_json(&text)
+                .with_context(|| path.display().to_string())
+                .map_err(Failure::Input)?
+        }
+    };
+    let recordings = crate::training::read_manifest(&args.pairs).map_err(Failure::input)?;
+    let bar = indicatif::ProgressBar::new(recordings.len() as u64).with_message("recordings");
+    let extractor = crate::gemaps::Extractor::new(set);
+    let data = crate::training::training_set(&recordings, &extractor, &joint_map, &|| bar.inc(1))
+        .map_err(Failure::input)?;
+    bar.finish_and_clear();
+    let model = crate::model::train(
+        &data,
+        args.folds,
+        set.opensmile_name(),
+        set.names(),
+        &args.pairs.display().to_string(),
+    )
+    .map_err(Failure::input)?;
+    write_output(Some(&args.output), &model.to_json())?;
+    let Some(training) = &model.training else {
+        return Err(Failure::internal(anyhow::anyhow!(
+            "a trained model has a report"
+        )));
+    };
+    let mut report = format!(
+        "trained on {} strokes of {} recordings, {}-fold CV grouped by recording\n\
+         parameter,lambda,r2,pearson_r,baseline_r2,baseline_pearson_r\n",
+        training.strokes, training.recordings, training.folds
+    );
+    for s in &training.scores {
+        let _ = writeln!(
+            report,
+            "{},{},{:.4},{:.4},{:.4},{:.4}",
+            s.parameter, s.lambda, s.r2, s.pearson_r, s.baseline_r2, s.baseline_pearson_r
+        );
+    }
+    write_output(None, report.as_bytes())
+}
+
 /// How a command failed; decides the exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -352,6 +422,7 @@ pub fn main() -> ExitCode {
 fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Generate(args) => generate(&args),
+        Command::Train(args) => train(&args),
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
         Command::Segment(args) => segment(&args),

@@ -37,6 +37,9 @@ pub mod db;
 // Stage 5: slot features → predicted expressive parameters.
 pub mod model;
 
+// Offline: paired speech + motion recordings → training data for the model.
+pub mod training;
+
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;
 

@@ -1,0 +1,285 @@
+//! Offline: paired speech + motion recordings → a [`TrainingSet`] for [`crate::model::train`]
+//! (`docs/architecture.md` §7, "training windows").
+//!
+//! A manifest CSV lists one recording per row, `audio,bvh,strokes`, paths relative to the
+//! manifest's folder; `strokes` is an annotation CSV (`start_s,end_s[,hand]` or with a `file`
+//! column) or `auto` for [`crate::segment::auto_strokes`]. Audio and motion must share a time
+//! base. For every stroke [s, e] the peak is taken at s + 0.55 (e − s), its feature window follows
+//! §1 with the recording's other strokes' peaks as neighbours, and its five parameters come from
+//! the motion. Targets are normalised like a database's (1st–99th percentile of the training
+//! strokes → 0–1, clipped).
+
+use std::path::{Path, PathBuf};
+
+use crate::audio::{DecodeLimits, decode_file};
+use crate::db::ingest::{InputFile, load_sources};
+use crate::gemaps::{Extractor, SampleRange};
+use crate::model::TrainingSet;
+use crate::motion::JointMap;
+use crate::params::{PARAMETER_COUNT, stroke_params};
+use crate::segment::{AutoStrokeSettings, auto_strokes, read_annotation_csv};
+use crate::timing::{STROKE_SHARE_BEFORE_PEAK, slots_at_peaks};
+
+/// One row of a manifest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// The speech.
+    pub audio: PathBuf,
+    /// The time-aligned motion.
+    pub bvh: PathBuf,
+    /// An annotation CSV, or `None` for automatic strokes.
+    pub strokes: Option<PathBuf>,
+}
+
+/// Why training data could not be assembled.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainingDataError {
+    /// The manifest cannot be read.
+    #[error("cannot read manifest {path}: {source}")]
+    Io {
+        /// The manifest.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A malformed manifest line.
+    #[error("manifest line {line}: {message}")]
+    Manifest {
+        /// 1-based line.
+        line: usize,
+        /// What was expected and found.
+        message: String,
+    },
+    /// A recording's audio, motion or strokes could not be used.
+    #[error("recording {index} ({path}): {message}")]
+    Recording {
+        /// 0-based row of the recording.
+        index: usize,
+        /// The file at fault.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Reads a manifest CSV with the header `audio,bvh,strokes`.
+///
+/// # Errors
+/// [`TrainingDataError`] naming the line and what was expected.
+pub fn read_manifest(path: &Path) -> Result<Vec<Recording>, TrainingDataError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TrainingDataError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let folder = path.parent().unwrap_or(Path::new(""));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let header: Vec<&str> = lines
+        .next()
+        .map(|(_, l)| l.split(',').map(str::trim).collect())
+        .unwrap_or_default();
+    if header != ["audio", "bvh", "strokes"] {
+        return Err(TrainingDataError::Manifest {
+            line: 1,
+            message: format!(
+                "expected the header audio,bvh,strokes, found {:?}",
+                header.join(",")
+            ),
+        });
+    }
+    let recordings: Vec<Recording> = lines
+        .map(|(line, l)| {
+            let cells: Vec<&str> = l.split(',').map(str::trim).collect();
+            match cells.as_slice() {
+                [audio, bvh, strokes]
+                    if !audio.is_empty() && !bvh.is_empty() && !strokes.is_empty() =>
+                {
+                    Ok(Recording {
+                        audio: folder.join(audio),
+                        bvh: folder.join(bvh),
+                        strokes: (!strokes.eq_ignore_ascii_case("auto"))
+                            .then(|| folder.join(strokes)),
+                    })
+                }
+                _ => Err(TrainingDataError::Manifest {
+                    line,
+                    message: format!("expected 3 non-empty cells audio,bvh,strokes, found {l:?}"),
+                }),
+            }
+        })
+        .collect::<Result<_, _>>()?;
+    if recordings.is_empty() {
+        return Err(TrainingDataError::Manifest {
+            line: 2,
+            message: "the manifest lists no recordings".to_owned(),
+        });
+    }
+    Ok(recordings)
+}
+
+/// Features and normalised parameters of every usable stroke of every recording.
+///
+/// # Errors
+/// [`TrainingDataError`] naming the recording and file at fault.
+pub fn training_set(
+    recordings: &[Recording],
+    extractor: &Extractor,
+    joint_map: &JointMap,
+    progress: &(dyn Fn() + Sync),
+) -> Result<TrainingSet, TrainingDataError> {
+    let mut data = TrainingSet::default();
+    let mut raw_targets: Vec<[f64; PARAMETER_COUNT]> = Vec::new();
+    for (index, recording) in recordings.iter().enumerate() {
+        let fail = |path: &Path, message: String| TrainingDataError::Recording {
+            index,
+            path: path.display().to_string(),
+            message,
+        };
+        let clip = decode_file(&recording.audio, &DecodeLimits::default())
+            .map_err(|e| fail(&recording.audio, e.to_string()))?;
+        let input = InputFile {
+            given: recording.bvh.display().to_string(),
+            path: recording.bvh.clone(),
+        };
+        let source = load_sources(&[input], joint_map, &|| {})
+            .map_err(|e| fail(&recording.bvh, e.to_string()))?
+            .pop()
+            .ok_or_else(|| fail(&recording.bvh, "no motion".to_owned()))?;
+        let fps = source.motion.fps();
+        let intervals: Vec<(f64, f64)> = match &recording.strokes {
+            Some(csv) => read_annotation_csv(csv)
+                .map_err(|e| fail(csv, e.to_string()))?
+                .iter()
+                .map(|s| (s.start_s, s.end_s))
+                .collect(),
+            None => auto_strokes(
+                &source.track.wrist_track(),
+                &AutoStrokeSettings::single_movements(),
+            )
+            .iter()
+            .map(|s| (s.start_s, s.end_s))
+            .collect(),
+        };
+        // Strokes whose speech lies outside the recording's audio cannot be described.
+        let duration_s = clip.duration_s();
+        let intervals: Vec<(f64, f64)> = intervals
+            .into_iter()
+            .filter(|&(s, e)| s >= 0.0 && e <= duration_s && e > s)
+            .collect();
+        let peaks: Vec<f64> = intervals
+            .iter()
+            .map(|&(s, e)| s + STROKE_SHARE_BEFORE_PEAK * (e - s))
+            .collect();
+        let mut order: Vec<usize> = (0..peaks.len()).collect();
+        order.sort_by(|&a, &b| peaks[a].total_cmp(&peaks[b]));
+        let sorted_peaks: Vec<f64> = order.iter().map(|&i| peaks[i]).collect();
+        let slots = slots_at_peaks(&sorted_peaks, duration_s);
+        let windows: Vec<SampleRange> = slots
+            .iter()
+            .map(|s| {
+                SampleRange::from_seconds(s.window.start_s, s.window.end_s)
+                    .map(|r| SampleRange {
+                        start: r.start.min(clip.samples().len()),
+                        end: r.end.min(clip.samples().len()),
+                    })
+                    .unwrap_or(SampleRange { start: 0, end: 0 })
+            })
+            .collect();
+        let features = extractor.extract_segments(clip.samples(), &windows);
+        for (slot_index, &i) in order.iter().enumerate() {
+            let (s, e) = intervals[i];
+            let f0 = (s * fps).round() as usize;
+            let f1 = ((e * fps).round() as usize).min(source.track.frames.saturating_sub(1));
+            let Ok(params) = stroke_params(&source.track, f0, f1) else {
+                continue;
+            };
+            data.features.push(features[slot_index].clone());
+            raw_targets.push(params.values);
+            data.recording.push(index);
+        }
+        progress();
+    }
+    data.targets = normalize_targets(&raw_targets);
+    Ok(data)
+}
+
+/// Each parameter's 1st–99th percentile over the strokes → 0–1, clipped (NaN stays NaN).
+fn normalize_targets(raw: &[[f64; PARAMETER_COUNT]]) -> Vec<[f64; 5]> {
+    let bounds: Vec<(f64, f64)> = (0..PARAMETER_COUNT)
+        .map(|p| {
+            let mut known: Vec<f64> = raw.iter().map(|r| r[p]).filter(|v| v.is_finite()).collect();
+            known.sort_by(f64::total_cmp);
+            (
+                crate::db::builder::quantile(&known, 0.01),
+                crate::db::builder::quantile(&known, 0.99),
+            )
+        })
+        .collect();
+    raw.iter()
+        .map(|r| {
+            std::array::from_fn(|p| {
+                let (lo, hi) = bounds[p];
+                let v = r[p];
+                if !v.is_finite() {
+                    f64::NAN
+                } else if hi > lo {
+                    ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                }
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn manifests_are_read_relative_to_their_folder_with_line_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("pairs.csv");
+        std::fs::write(
+            &path,
+            "audio,bvh,strokes\na.wav,a.bvh,auto\nb.wav,b.bvh,b.csv\n",
+        )
+        .unwrap();
+        let recordings = read_manifest(&path).unwrap();
+        assert_eq!(recordings.len(), 2);
+        assert_eq!(recordings[0].audio, dir.path().join("a.wav"));
+        assert_eq!(recordings[0].strokes, None);
+        assert_eq!(recordings[1].strokes, Some(dir.path().join("b.csv")));
+
+        std::fs::write(&path, "audio,bvh\na.wav,a.bvh\n").unwrap();
+        assert!(matches!(
+            read_manifest(&path),
+            Err(TrainingDataError::Manifest { line: 1, .. })
+        ));
+        std::fs::write(&path, "audio,bvh,strokes\na.wav,,auto\n").unwrap();
+        assert!(matches!(
+            read_manifest(&path),
+            Err(TrainingDataError::Manifest { line: 2, .. })
+        ));
+        std::fs::write(&path, "audio,bvh,strokes\n").unwrap();
+        assert!(read_manifest(&path).is_err());
+    }
+
+    #[test]
+    fn targets_are_normalised_like_a_database() {
+        let raw: Vec<[f64; 5]> = (0..101)
+            .map(|i| [i as f64, 5.0, -(i as f64), f64::NAN, i as f64 * 2.0])
+            .collect();
+        let t = normalize_targets(&raw);
+        assert!((t[50][0] - 0.5).abs() < 1e-12);
+        assert_eq!(t[0][0], 0.0);
+        assert_eq!(t[100][0], 1.0);
+        assert_eq!(t[10][1], 0.5, "a constant parameter sits in the middle");
+        assert!(t[10][3].is_nan());
+        assert!(t[0][2] > t[100][2]);
+    }
+}
