@@ -7,7 +7,7 @@ use std::path::Path;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use expressgesture::audio::{DecodeLimits, decode_file};
-use expressgesture::matching::{MatchMode, Matcher, Query, StrokeColumns};
+use expressgesture::matching::{MatchMode, Matcher, Query, RankIndex, StrokeColumns};
 use expressgesture::pipeline::{Engine, GenerateRequest};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -47,6 +47,7 @@ fn query(c: &mut Criterion) {
             speaker: &t.speaker,
         };
         let used = vec![false; n];
+        let index = RankIndex::new(&columns);
         let mut matcher = Matcher::new(n);
         let mut out = Vec::new();
         let mut k = 0u32;
@@ -62,7 +63,7 @@ fn query(c: &mut Criterion) {
                     no_repeat: false,
                     mode: MatchMode::Rank,
                 };
-                matcher.candidates(&columns, &query, &mut out);
+                matcher.candidates(&columns, &index, &query, &mut out);
                 black_box(out.len())
             })
         });

@@ -98,17 +98,40 @@ pub struct Candidate {
     pub used: bool,
 }
 
-/// Plans a table's searches: scratch space sized once, reused by every query.
-#[derive(Debug)]
-pub struct Matcher {
-    histograms: [Vec<u32>; 5],
-    rank_of_level: [Vec<u32>; 5],
-    /// The filtered strokes of the current query with their grid levels ([`UNKNOWN`] for NaN).
-    eligible: Vec<(u32, [u16; 5])>,
+/// Every stroke's normalised parameters on the rank grid, computed once per table (the plan);
+/// queries then only count and look up.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RankIndex {
+    levels: Vec<[u16; 5]>,
 }
 
 /// Grid level of an unknown value.
 const UNKNOWN: u16 = u16::MAX;
+
+impl RankIndex {
+    /// The grid levels of every stroke of `table` ([`UNKNOWN`] for NaN).
+    pub fn new(table: &StrokeColumns<'_>) -> Self {
+        Self {
+            levels: (0..table.len())
+                .map(|g| {
+                    std::array::from_fn(|p| {
+                        let v = table.normalized[p][g];
+                        if v.is_nan() { UNKNOWN } else { level(v) }
+                    })
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Scratch space for searches, sized once and reused by every query.
+#[derive(Debug)]
+pub struct Matcher {
+    histograms: [Vec<u32>; 5],
+    rank_of_level: [Vec<u32>; 5],
+    /// The filtered strokes of the current query.
+    eligible: Vec<u32>,
+}
 
 impl Matcher {
     /// Scratch for tables of up to `strokes` rows (it grows if a larger one comes).
@@ -121,37 +144,47 @@ impl Matcher {
     }
 
     /// The best [`CANDIDATES`] strokes for `query`, best first (used strokes after unused ones;
-    /// equal scores by row), into `out`.
+    /// equal scores by row), into `out`. `index` must be [`RankIndex::new`] of `table`.
+    ///
+    /// # Panics
+    /// If `index` was built for a table of another length.
     pub fn candidates(
         &mut self,
         table: &StrokeColumns<'_>,
+        index: &RankIndex,
         query: &Query<'_>,
         out: &mut Vec<Candidate>,
     ) {
+        assert_eq!(
+            index.levels.len(),
+            table.len(),
+            "the index belongs to the table"
+        );
         out.clear();
         self.eligible.clear();
-        self.histograms.iter_mut().for_each(|h| h.fill(0));
-        // One pass: filter, and put each stroke's values on the grid (counting them per level).
+        let rank = query.mode == MatchMode::Rank;
+        if rank {
+            self.histograms.iter_mut().for_each(|h| h.fill(0));
+        }
+        // One pass: filter, and count the survivors per grid level.
         for g in 0..table.len() {
             let duration = f64::from(table.duration_s[g]);
-            let used = query.used.get(g).copied().unwrap_or(false);
             if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
                 || query.speaker.is_some_and(|s| table.speaker[g] != s)
-                || (query.no_repeat && used)
+                || (query.no_repeat && query.used.get(g).copied().unwrap_or(false))
             {
                 continue;
             }
-            let mut levels = [UNKNOWN; 5];
-            for (p, l) in levels.iter_mut().enumerate() {
-                let v = table.normalized[p][g];
-                if !v.is_nan() {
-                    *l = level(v);
-                    self.histograms[p][usize::from(*l)] += 1;
+            if rank {
+                for (histogram, &l) in self.histograms.iter_mut().zip(&index.levels[g]) {
+                    if l != UNKNOWN {
+                        histogram[usize::from(l)] += 1;
+                    }
                 }
             }
-            self.eligible.push((g as u32, levels));
+            self.eligible.push(g as u32);
         }
-        if query.mode == MatchMode::Rank {
+        if rank {
             for (p, &q) in query.target.iter().enumerate() {
                 rank_levels(
                     &self.histograms[p],
@@ -161,7 +194,8 @@ impl Matcher {
             }
         }
         let total_weight: f64 = WEIGHTS.iter().sum();
-        for &(g, levels) in &self.eligible {
+        for &g in &self.eligible {
+            let levels = &index.levels[g as usize];
             let mut sum = 0.0;
             let mut known_weight = 0.0;
             for (p, &weight) in WEIGHTS.iter().enumerate() {
@@ -171,11 +205,10 @@ impl Matcher {
                 }
                 known_weight += weight;
                 sum += weight
-                    * match query.mode {
-                        MatchMode::Rank => f64::from(self.rank_of_level[p][usize::from(l)]),
-                        MatchMode::Distance => {
-                            (f64::from(table.normalized[p][g as usize]) - query.target[p]).abs()
-                        }
+                    * if rank {
+                        f64::from(self.rank_of_level[p][usize::from(l)])
+                    } else {
+                        (f64::from(table.normalized[p][g as usize]) - query.target[p]).abs()
                     };
             }
             if known_weight == 0.0 {
@@ -459,7 +492,8 @@ mod tests {
             };
             let mut matcher = Matcher::new(n);
             let mut found = Vec::new();
-            matcher.candidates(&table.columns(), &query, &mut found);
+            let index = RankIndex::new(&table.columns());
+            matcher.candidates(&table.columns(), &index, &query, &mut found);
             let expected = brute_force(&table, &query);
             prop_assert_eq!(found.len(), expected.len());
             for (f, e) in found.iter().zip(&expected) {
@@ -492,7 +526,8 @@ mod tests {
             mode: MatchMode::Rank,
         };
         let mut out = Vec::new();
-        Matcher::new(3).candidates(&table.columns(), &query, &mut out);
+        let index = RankIndex::new(&table.columns());
+        Matcher::new(3).candidates(&table.columns(), &index, &query, &mut out);
         let total: f64 = WEIGHTS.iter().sum();
         // Only velocity is known: score = 0.6 · rank · (total / 0.6) = rank · total.
         assert_eq!(out[0].gesture, 0);
@@ -520,13 +555,14 @@ mod tests {
         };
         let mut out = Vec::new();
         let mut matcher = Matcher::new(2);
-        matcher.candidates(&table.columns(), &query, &mut out);
+        let index = RankIndex::new(&table.columns());
+        matcher.candidates(&table.columns(), &index, &query, &mut out);
         assert_eq!(
             out.iter().map(|c| c.gesture).collect::<Vec<_>>(),
             vec![1, 0]
         );
         query.no_repeat = true;
-        matcher.candidates(&table.columns(), &query, &mut out);
+        matcher.candidates(&table.columns(), &index, &query, &mut out);
         assert_eq!(out.iter().map(|c| c.gesture).collect::<Vec<_>>(), vec![1]);
     }
 

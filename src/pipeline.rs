@@ -13,7 +13,7 @@ use glam::DQuat;
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
 use crate::db::{DbError, GestureDb};
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
-use crate::matching::{self, MatchMode, Matcher, Query, StrokeColumns, TransitionNeed};
+use crate::matching::{self, MatchMode, Matcher, Query, RankIndex, StrokeColumns, TransitionNeed};
 use crate::model::{Model, ModelKind};
 use crate::motion::{Motion, bvh, rotation};
 use crate::params::Parameter;
@@ -206,6 +206,8 @@ pub struct Engine<D: AsRef<[u8]>> {
     extractor: Extractor,
     tracker: PitchTracker,
     rig: Rig,
+    /// The table's parameters on the rank grid, computed once.
+    rank_index: RankIndex,
     /// Rotation channel axes of every node (empty for end sites and channel-less joints).
     rotation_axes: Vec<Vec<usize>>,
     known: [bool; 5],
@@ -288,7 +290,9 @@ impl<D: AsRef<[u8]>> Engine<D> {
             message,
         })?;
         let known = std::array::from_fn(|p| db.meta().parameters.get(p).is_some_and(|i| i.known));
+        let rank_index = RankIndex::new(&columns_of(&db));
         Ok(Self {
+            rank_index,
             db_id: db.content_id(),
             db,
             model,
@@ -404,7 +408,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 no_repeat: request.no_repeat,
                 mode: request.match_mode,
             };
-            matcher.candidates(&columns, &query, &mut candidates);
+            matcher.candidates(&columns, &self.rank_index, &query, &mut candidates);
             if candidates.is_empty() {
                 warnings.push(Warning {
                     code: "slot_dropped",
@@ -526,11 +530,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
 
     /// The matching columns, borrowed from the table.
     fn columns(&self) -> StrokeColumns<'_> {
-        StrokeColumns {
-            normalized: std::array::from_fn(|p| self.db.normalized(Parameter::ALL[p])),
-            duration_s: self.db.durations_s(),
-            speaker: self.db.speaker_ids(),
-        }
+        columns_of(&self.db)
     }
 
     fn start_wrists(&self, gesture: u32) -> [[f64; 3]; 2] {
@@ -641,6 +641,15 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 candidates_considered: c.candidates_considered,
             },
         })
+    }
+}
+
+/// The matching columns of a table, borrowed in place.
+fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
+    StrokeColumns {
+        normalized: std::array::from_fn(|p| db.normalized(Parameter::ALL[p])),
+        duration_s: db.durations_s(),
+        speaker: db.speaker_ids(),
     }
 }
 
