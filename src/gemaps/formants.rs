@@ -1,8 +1,9 @@
 //! Formants F1–F5 and their bandwidths from the 20 ms frame: the complex 512-point spectrum is
 //! resampled to 11 kHz (openSMILE cSpecResample), fitted by an order-11 autocorrelation LPC, and
 //! the roots of openSMILE's sign-flipped polynomial `z^11 − a1·z^10 − … − a11` give the formants
-//! (audio-features-spec.md §B.3.6). The roots come from the eigenvalues of the balanced companion
-//! matrix by shifted Hessenberg QR, the method openSMILE's zero solver uses.
+//! (audio-features-spec.md §B.3.6). The roots come from a port of openSMILE's zero solver
+//! (balanced companion matrix, shifted Hessenberg QR), and the resampler and LPC recursion run in
+//! float32 as in the reference, because this chain amplifies rounding differences.
 
 use realfft::num_complex::Complex;
 
@@ -29,14 +30,16 @@ pub struct Formants {
 pub struct FormantAnalyzer {
     n_out: usize,
     n_bins: usize,
-    cos: Vec<f64>,
-    sin: Vec<f64>,
+    cos: Vec<f32>,
+    sin: Vec<f32>,
     fs_out: f64,
 }
 
 /// Buffers of one analysis.
 pub struct FormantScratch {
-    y: Vec<f64>,
+    y: Vec<f32>,
+    re: Vec<f32>,
+    im: Vec<f32>,
 }
 
 impl FormantAnalyzer {
@@ -58,8 +61,8 @@ impl FormantAnalyzer {
         for i in 0..n_out {
             for m in 1..n_bins {
                 let w = 2.0 * std::f64::consts::PI * (m * i) as f64 / nd;
-                cos[i * n_bins + m] = w.cos();
-                sin[i * n_bins + m] = w.sin();
+                cos[i * n_bins + m] = w.cos() as f32;
+                sin[i * n_bins + m] = w.sin() as f32;
             }
         }
         Self {
@@ -75,29 +78,40 @@ impl FormantAnalyzer {
     pub fn scratch(&self) -> FormantScratch {
         FormantScratch {
             y: vec![0.0; self.n_out],
+            re: vec![0.0; self.n_bins],
+            im: vec![0.0; self.n_bins],
         }
     }
 
     /// Formants of one frame from its complex spectrum (standard e^{−jωn} sign, 257 bins).
     pub fn frame(&self, spec: &[Complex<f64>], s: &mut FormantScratch) -> Formants {
-        let half = (NFFT20 / 2) as f64;
+        // The resampler, autocorrelation and Levinson recursion run in float32 in the operation
+        // order of openSMILE: the LPC normal equations of this band-limited signal are badly
+        // conditioned, so the reference's rounding shows in its formants and is mirrored here.
+        for m in 0..self.n_bins {
+            s.re[m] = spec[m].re as f32;
+            // openSMILE's FFT stores the imaginary part with the opposite sign.
+            s.im[m] = -(spec[m].im as f32);
+        }
+        let half = (NFFT20 / 2) as f32;
         for (i, y) in s.y.iter_mut().enumerate() {
-            let mut acc = spec[0].re;
+            let mut acc = s.re[0];
             let row = i * self.n_bins;
             for m in 1..self.n_bins {
-                acc += spec[m].re * self.cos[row + m] - spec[m].im * self.sin[row + m];
+                acc += s.re[m] * self.cos[row + m];
+                acc += s.im[m] * self.sin[row + m];
             }
             *y = acc / half;
         }
-        let a = lpc(&s.y);
-        // openSMILE's polynomial z^11 − a1 z^10 − … − a11: its companion matrix has first row a.
-        let mut m = [[0.0f64; ORDER]; ORDER];
-        m[0][..ORDER].copy_from_slice(&a[1..=ORDER]);
-        for i in 1..ORDER {
-            m[i][i - 1] = 1.0;
+        let lpc = lpc_f32(&s.y);
+        // openSMILE's polynomial, ascending powers: −a11, …, −a1, 1 (z^11 − a1·z^10 − … − a11).
+        let mut poly = [0.0f64; ORDER + 1];
+        for i in 0..ORDER {
+            poly[i] = -(lpc[ORDER - 1 - i] as f64);
         }
+        poly[ORDER] = 1.0;
         let mut formants = Formants::default();
-        let Some(roots) = eigenvalues(&mut m) else {
+        let Some(roots) = poly_roots::<ORDER>(&poly) else {
             return formants;
         };
         let mut n = 0;
@@ -137,282 +151,306 @@ impl Default for FormantAnalyzer {
     }
 }
 
-/// Autocorrelation LPC by Levinson–Durbin: `[1, a1, …, a11]` of A(z) = 1 + Σ a_k z^−k; all zero
-/// after the leading 1 when the frame has no energy.
-fn lpc(y: &[f64]) -> [f64; ORDER + 1] {
-    let mut r = [0.0f64; ORDER + 1];
-    for (l, rl) in r.iter_mut().enumerate() {
-        *rl = y.iter().skip(l).zip(y).map(|(a, b)| a * b).sum();
+/// Autocorrelation LPC by Levinson–Durbin in float32, as openSMILE's `smileDsp_autoCorr` and
+/// `smileDsp_calcLpcAcf` compute it: `[a1, …, a11]` of A(z) = 1 + Σ a_k z^−k, all zero when the
+/// frame has no energy.
+fn lpc_f32(y: &[f32]) -> [f32; ORDER] {
+    let mut r = [0.0f32; ORDER + 1];
+    for (lag, rl) in r.iter_mut().enumerate() {
+        let mut acc = 0.0f32;
+        for i in lag..y.len() {
+            acc += y[i] * y[i - lag];
+        }
+        *rl = acc;
     }
-    let mut a = [0.0f64; ORDER + 1];
-    a[0] = 1.0;
-    let mut e = r[0];
-    if e <= 0.0 || !e.is_finite() {
+    let mut a = [0.0f32; ORDER];
+    if r[0] == 0.0 || !r[0].is_finite() {
         return a;
     }
-    let mut prev = a;
-    for i in 1..=ORDER {
-        let acc: f64 = r[i] + (1..i).map(|j| prev[j] * r[i - j]).sum::<f64>();
-        let k = -acc / e;
-        for j in 1..i {
-            a[j] = prev[j] + k * prev[i - j];
+    let mut e = r[0];
+    for m in 1..=ORDER {
+        let mut sum = r[m];
+        for i in 1..m {
+            sum += a[i - 1] * r[m - i];
         }
-        a[i] = k;
+        let k = (-1.0 / e) * sum;
+        a[m - 1] = k;
+        for i in 1..=m / 2 {
+            let x = a[i - 1];
+            a[i - 1] += k * a[m - i - 1];
+            if i < m / 2 || m % 2 == 1 {
+                a[m - i - 1] += k * x;
+            }
+        }
         e *= 1.0 - k * k;
-        prev = a;
-        if e <= 0.0 {
+        if e == 0.0 {
+            for v in a.iter_mut().skip(m) {
+                *v = 0.0;
+            }
             break;
         }
     }
-    a
-}
-
-/// Eigenvalues (re, im) of a real square matrix: balancing, then Francis double-shift QR of
-/// the upper Hessenberg form (the companion matrix already is one). `None` if QR does not
-/// converge within 30 iterations per eigenvalue.
-pub fn eigenvalues<const N: usize>(a: &mut [[f64; N]; N]) -> Option<[(f64, f64); N]> {
-    balance(a);
-    hqr(a)
-}
-
-fn balance<const N: usize>(a: &mut [[f64; N]; N]) {
-    const RADIX: f64 = 2.0;
-    let sqrdx = RADIX * RADIX;
-    let mut done = false;
-    while !done {
-        done = true;
-        for i in 0..N {
-            let (mut r, mut c) = (0.0f64, 0.0f64);
-            for j in 0..N {
-                if j != i {
-                    c += a[j][i].abs();
-                    r += a[i][j].abs();
-                }
-            }
-            if c != 0.0 && r != 0.0 {
-                let mut g = r / RADIX;
-                let mut f = 1.0;
-                let s = c + r;
-                while c < g {
-                    f *= RADIX;
-                    c *= sqrdx;
-                }
-                g = r * RADIX;
-                while c > g {
-                    f /= RADIX;
-                    c /= sqrdx;
-                }
-                if (c + r) / f < 0.95 * s {
-                    done = false;
-                    let g = 1.0 / f;
-                    for j in 0..N {
-                        a[i][j] *= g;
-                    }
-                    for row in a.iter_mut() {
-                        row[i] *= f;
-                    }
-                }
-            }
-        }
+    if a.iter().all(|v| v.is_finite()) {
+        a
+    } else {
+        [0.0; ORDER]
     }
 }
 
-fn hqr<const N: usize>(a: &mut [[f64; N]; N]) -> Option<[(f64, f64); N]> {
-    let mut wr = [0.0f64; N];
-    let mut wi = [0.0f64; N];
-    let mut anorm = 0.0;
-    for i in 0..N {
-        for j in i.saturating_sub(1)..N {
-            anorm += a[i][j].abs();
-        }
-    }
-    if !anorm.is_finite() {
+/// Roots (re, im) of the polynomial Σ c[i]·z^i of degree N = c.len() − 1, by openSMILE's zero
+/// solver (a port of GSL's `gsl_poly_complex_solve`): the companion matrix with the normalised
+/// coefficients in its last column, companion balancing, then Francis double-shift QR with
+/// exceptional shifts every 10 iterations. Mirroring its exact operations matters because the
+/// formant LPC polynomials are nearly degenerate, where root pairs can split either way.
+/// `None` if the leading coefficient is 0 or QR does not converge in 70 iterations.
+pub fn poly_roots<const N: usize>(c: &[f64]) -> Option<[(f64, f64); N]> {
+    if c.len() != N + 1 || c[N] == 0.0 || c.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let sign = |a: f64, b: f64| if b >= 0.0 { a.abs() } else { -a.abs() };
-    let mut nn = N as isize - 1;
-    let mut t = 0.0;
-    let (mut p, mut q, mut r);
-    while nn >= 0 {
-        let mut its = 0;
-        loop {
-            let n = nn as usize;
-            let mut l = n;
-            while l >= 1 {
-                let mut s = a[l - 1][l - 1].abs() + a[l][l].abs();
-                if s == 0.0 {
-                    s = anorm;
-                }
-                if a[l][l - 1].abs() + s == s {
-                    a[l][l - 1] = 0.0;
-                    break;
-                }
-                l -= 1;
-            }
-            let mut x = a[n][n];
-            if l == n {
-                wr[n] = x + t;
-                wi[n] = 0.0;
-                nn -= 1;
+    let mut m = [[0.0f64; N]; N];
+    for i in 1..N {
+        m[i][i - 1] = 1.0;
+    }
+    for i in 0..N {
+        m[i][N - 1] = -c[i] / c[N];
+    }
+    balance_companion(&mut m);
+    qr_companion(&mut m)
+}
+
+fn balance_companion<const N: usize>(m: &mut [[f64; N]; N]) {
+    const RADIX: f64 = 2.0;
+    const RADIX2: f64 = RADIX * RADIX;
+    let n = N;
+    let mut converged = false;
+    while !converged {
+        converged = true;
+        for i in 0..n {
+            let mut col = if i != n - 1 {
+                m[i + 1][i].abs()
             } else {
-                let mut y = a[n - 1][n - 1];
-                let mut w = a[n][n - 1] * a[n - 1][n];
-                if l == n - 1 {
-                    p = 0.5 * (y - x);
-                    q = p * p + w;
-                    let mut z = q.abs().sqrt();
-                    x += t;
-                    if q >= 0.0 {
-                        z = p + sign(z, p);
-                        wr[n - 1] = x + z;
-                        wr[n] = x + z;
-                        if z != 0.0 {
-                            wr[n] = x - w / z;
-                        }
-                        wi[n - 1] = 0.0;
-                        wi[n] = 0.0;
-                    } else {
-                        wr[n - 1] = x + p;
-                        wr[n] = x + p;
-                        wi[n - 1] = -z;
-                        wi[n] = z;
-                    }
-                    nn -= 2;
+                (0..n - 1).map(|j| m[j][n - 1].abs()).sum()
+            };
+            let row = if i == 0 {
+                m[0][n - 1].abs()
+            } else if i == n - 1 {
+                m[i][i - 1].abs()
+            } else {
+                m[i][i - 1].abs() + m[i][n - 1].abs()
+            };
+            if col == 0.0 || row == 0.0 {
+                continue;
+            }
+            let mut f = 1.0;
+            let g = row / RADIX;
+            let sum = col + row;
+            while col < g {
+                f *= RADIX;
+                col *= RADIX2;
+            }
+            let g = row * RADIX;
+            while col > g {
+                f /= RADIX;
+                col /= RADIX2;
+            }
+            if row + col < 0.95 * sum * f {
+                converged = false;
+                let g = 1.0 / f;
+                if i == 0 {
+                    m[0][n - 1] *= g;
                 } else {
-                    if its == 30 {
-                        return None;
+                    m[i][i - 1] *= g;
+                    m[i][n - 1] *= g;
+                }
+                if i == n - 1 {
+                    for row in m.iter_mut() {
+                        row[i] *= f;
                     }
-                    if its == 10 || its == 20 {
-                        t += x;
-                        for i in 0..=n {
-                            a[i][i] -= x;
-                        }
-                        let s = a[n][n - 1].abs() + a[n - 1][n - 2].abs();
-                        x = 0.75 * s;
-                        y = x;
-                        w = -0.4375 * s * s;
-                    }
-                    its += 1;
-                    let mut m = n - 2;
-                    let mut z;
-                    loop {
-                        z = a[m][m];
-                        r = x - z;
-                        let s = y - z;
-                        p = (r * s - w) / a[m + 1][m] + a[m][m + 1];
-                        q = a[m + 1][m + 1] - z - r - s;
-                        r = a[m + 2][m + 1];
-                        let s = p.abs() + q.abs() + r.abs();
-                        p /= s;
-                        q /= s;
-                        r /= s;
-                        if m == l {
-                            break;
-                        }
-                        let u = a[m][m - 1].abs() * (q.abs() + r.abs());
-                        let v = p.abs() * (a[m - 1][m - 1].abs() + z.abs() + a[m + 1][m + 1].abs());
-                        if u + v == v {
-                            break;
-                        }
-                        m -= 1;
-                    }
-                    for i in m + 2..=n {
-                        a[i][i - 2] = 0.0;
-                        if i != m + 2 {
-                            a[i][i - 3] = 0.0;
-                        }
-                    }
-                    let mut k = m;
-                    while k < n {
-                        if k != m {
-                            p = a[k][k - 1];
-                            q = a[k + 1][k - 1];
-                            r = 0.0;
-                            if k != n - 1 {
-                                r = a[k + 2][k - 1];
-                            }
-                            x = p.abs() + q.abs() + r.abs();
-                            if x != 0.0 {
-                                p /= x;
-                                q /= x;
-                                r /= x;
-                            }
-                        }
-                        let s = sign((p * p + q * q + r * r).sqrt(), p);
-                        if s != 0.0 {
-                            if k == m {
-                                if l != m {
-                                    a[k][k - 1] = -a[k][k - 1];
-                                }
-                            } else {
-                                a[k][k - 1] = -s * x;
-                            }
-                            p += s;
-                            x = p / s;
-                            y = q / s;
-                            z = r / s;
-                            q /= p;
-                            r /= p;
-                            for j in k..=n {
-                                p = a[k][j] + q * a[k + 1][j];
-                                if k != n - 1 {
-                                    p += r * a[k + 2][j];
-                                    a[k + 2][j] -= p * z;
-                                }
-                                a[k + 1][j] -= p * y;
-                                a[k][j] -= p * x;
-                            }
-                            let mmin = if n < k + 3 { n } else { k + 3 };
-                            for i in l..=mmin {
-                                p = x * a[i][k] + y * a[i][k + 1];
-                                if k != n - 1 {
-                                    p += z * a[i][k + 2];
-                                    a[i][k + 2] -= p * r;
-                                }
-                                a[i][k + 1] -= p * q;
-                                a[i][k] -= p;
-                            }
-                        }
-                        k += 1;
-                    }
+                } else {
+                    m[i + 1][i] *= f;
                 }
             }
-            if nn < 0 || (l as isize) >= nn - 1 {
+        }
+    }
+}
+
+/// zerosolveQRhelper with its 1-based indices kept (`h(i, j)` = `m[i − 1][j − 1]`).
+fn qr_companion<const N: usize>(m: &mut [[f64; N]; N]) -> Option<[(f64, f64); N]> {
+    const EPS: f64 = f64::EPSILON;
+    let mut roots = [(0.0f64, 0.0f64); N];
+    let mut n = N;
+    let mut iterations = 0;
+    let (mut x, mut y, mut z);
+    let (mut p, mut q, mut r);
+    let (mut w, mut s);
+    let mut t = 0.0f64;
+    macro_rules! h {
+        ($i:expr, $j:expr) => {
+            m[$i - 1][$j - 1]
+        };
+    }
+    if n == 0 {
+        return Some(roots);
+    }
+    loop {
+        let mut e = n;
+        while e >= 2 {
+            let a1 = h!(e, e - 1).abs();
+            let a2 = h!(e - 1, e - 1).abs();
+            let a3 = h!(e, e).abs();
+            if a1 <= EPS * (a2 + a3) {
                 break;
             }
+            e -= 1;
         }
-    }
-    let mut out = [(0.0, 0.0); N];
-    for (o, (&re, &im)) in out.iter_mut().zip(wr.iter().zip(&wi)) {
-        if !re.is_finite() || !im.is_finite() {
+        x = h!(n, n);
+        if e == n {
+            roots[n - 1] = (x + t, 0.0);
+            n -= 1;
+            if n == 0 {
+                break;
+            }
+            iterations = 0;
+            continue;
+        }
+        y = h!(n - 1, n - 1);
+        w = h!(n - 1, n) * h!(n, n - 1);
+        if e == n - 1 {
+            p = (y - x) / 2.0;
+            q = p * p + w;
+            y = q.abs().sqrt();
+            x += t;
+            if q > 0.0 {
+                if p < 0.0 {
+                    y = -y;
+                }
+                y += p;
+                roots[n - 1] = (x - w / y, 0.0);
+                roots[n - 2] = (x + y, 0.0);
+            } else {
+                roots[n - 1] = (x + p, -y);
+                roots[n - 2] = (x + p, y);
+            }
+            n -= 2;
+            if n == 0 {
+                break;
+            }
+            iterations = 0;
+            continue;
+        }
+        if iterations == 70 {
             return None;
         }
-        *o = (re, im);
+        if iterations % 10 == 0 && iterations > 0 {
+            t += x;
+            for i in 1..=n {
+                h!(i, i) -= x;
+            }
+            s = h!(n, n - 1).abs() + h!(n - 1, n - 2).abs();
+            y = 0.75 * s;
+            x = y;
+            w = -0.4375 * s * s;
+        }
+        iterations += 1;
+        let mut mm = n - 2;
+        loop {
+            z = h!(mm, mm);
+            r = x - z;
+            s = y - z;
+            p = h!(mm, mm + 1) + (r * s - w) / h!(mm + 1, mm);
+            q = h!(mm + 1, mm + 1) - z - r - s;
+            r = h!(mm + 2, mm + 1);
+            s = p.abs() + q.abs() + r.abs();
+            p /= s;
+            q /= s;
+            r /= s;
+            if mm == e {
+                break;
+            }
+            let a1 = h!(mm, mm - 1).abs();
+            let a2 = h!(mm - 1, mm - 1).abs();
+            let a3 = h!(mm + 1, mm + 1).abs();
+            if a1 * (q.abs() + r.abs()) <= EPS * p.abs() * (a2 + a3) {
+                break;
+            }
+            mm -= 1;
+        }
+        for i in mm + 2..=n {
+            h!(i, i - 2) = 0.0;
+        }
+        for i in mm + 3..=n {
+            h!(i, i - 3) = 0.0;
+        }
+        for k in mm..n {
+            let not_last = k != n - 1;
+            if k != mm {
+                p = h!(k, k - 1);
+                q = h!(k + 1, k - 1);
+                r = if not_last { h!(k + 2, k - 1) } else { 0.0 };
+                x = p.abs() + q.abs() + r.abs();
+                if x == 0.0 {
+                    continue;
+                }
+                p /= x;
+                q /= x;
+                r /= x;
+            }
+            s = (p * p + q * q + r * r).sqrt();
+            if p < 0.0 {
+                s = -s;
+            }
+            if k != mm {
+                h!(k, k - 1) = -s * x;
+            } else if e != mm {
+                h!(k, k - 1) *= -1.0;
+            }
+            p += s;
+            z = r / s;
+            y = q / s;
+            x = p / s;
+            r /= p;
+            q /= p;
+            for j in k..=n {
+                p = h!(k, j) + q * h!(k + 1, j);
+                if not_last {
+                    p += r * h!(k + 2, j);
+                    h!(k + 2, j) -= p * z;
+                }
+                h!(k + 1, j) -= p * y;
+                h!(k, j) -= p * x;
+            }
+            let jmax = if k + 3 < n { k + 3 } else { n };
+            for i in e..=jmax {
+                p = x * h!(i, k) + y * h!(i, k + 1);
+                if not_last {
+                    p += z * h!(i, k + 2);
+                    h!(i, k + 2) -= p * r;
+                }
+                h!(i, k + 1) -= p * q;
+                h!(i, k) -= p;
+            }
+        }
     }
-    Some(out)
+    if roots.iter().all(|(a, b)| a.is_finite() && b.is_finite()) {
+        Some(roots)
+    } else {
+        None
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn companion(coeffs_desc: &[f64]) -> [[f64; 4]; 4] {
-        // Monic z^4 + c3 z^3 + … + c0, coefficients given as [c3, c2, c1, c0].
-        let mut m = [[0.0; 4]; 4];
-        for j in 0..4 {
-            m[0][j] = -coeffs_desc[j];
-        }
-        for i in 1..4 {
-            m[i][i - 1] = 1.0;
-        }
-        m
+    fn sorted(mut r: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+        r.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        r
     }
 
     #[test]
-    fn eigenvalues_recover_known_real_and_complex_roots() {
-        // (z − 2)(z + 0.5)(z² − 2·0.6 z + 0.6² + 0.8²) = roots 2, −0.5, 0.6 ± 0.8i.
-        // Expanded: z^4 − 2.7 z^3 + 2.6 z^2 − 0.5 z... computed by convolution below.
-        let p1 = [1.0, -1.5, -1.0]; // (z−2)(z+0.5) = z² − 1.5 z − 1
+    fn roots_of_a_quartic_with_real_and_complex_roots_are_found() {
+        // (z − 2)(z + 0.5)(z² − 1.2 z + 1): roots 2, −0.5, 0.6 ± 0.8i. Ascending coefficients.
+        let p1 = [-1.0, -1.5, 1.0];
         let p2 = [1.0, -1.2, 1.0];
         let mut c = [0.0; 5];
         for (i, a) in p1.iter().enumerate() {
@@ -420,9 +458,7 @@ mod tests {
                 c[i + j] += a * b;
             }
         }
-        let mut m = companion(&c[1..]);
-        let mut roots = eigenvalues(&mut m).unwrap().to_vec();
-        roots.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        let roots = sorted(poly_roots::<4>(&c).unwrap().to_vec());
         let want = [(-0.5, 0.0), (0.6, -0.8), (0.6, 0.8), (2.0, 0.0)];
         for (g, w) in roots.iter().zip(&want) {
             assert!(
@@ -433,34 +469,29 @@ mod tests {
     }
 
     #[test]
-    fn eigenvalues_of_an_eleventh_order_polynomial_match_its_roots() {
+    fn roots_of_an_eleventh_order_polynomial_match_their_construction() {
         // Roots at radius 0.9 and angles k·0.5 rad (k = 1..5) in conjugate pairs, plus z = 0.3.
-        let mut poly = vec![1.0, -0.3];
+        let mut desc = vec![1.0, -0.3];
         for k in 1..=5 {
-            let (re, rr) = (0.9 * (0.5 * k as f64).cos(), 0.81);
-            let q = [1.0, -2.0 * re, rr];
-            let mut next = vec![0.0; poly.len() + 2];
-            for (i, a) in poly.iter().enumerate() {
+            let re = 0.9 * (0.5 * k as f64).cos();
+            let q = [1.0, -2.0 * re, 0.81];
+            let mut next = vec![0.0; desc.len() + 2];
+            for (i, a) in desc.iter().enumerate() {
                 for (j, b) in q.iter().enumerate() {
                     next[i + j] += a * b;
                 }
             }
-            poly = next;
+            desc = next;
         }
-        let mut m = [[0.0; 11]; 11];
-        for j in 0..11 {
-            m[0][j] = -poly[j + 1];
-        }
-        for i in 1..11 {
-            m[i][i - 1] = 1.0;
-        }
-        let roots = eigenvalues(&mut m).unwrap();
+        let asc: Vec<f64> = desc.iter().rev().copied().collect();
+        let roots = poly_roots::<11>(&asc).unwrap();
         let mut angles: Vec<f64> = roots
             .iter()
             .filter(|r| r.1 > 1e-6)
             .map(|r| r.1.atan2(r.0))
             .collect();
         angles.sort_by(f64::total_cmp);
+        assert_eq!(angles.len(), 5);
         for (k, a) in angles.iter().enumerate() {
             assert!((a - 0.5 * (k + 1) as f64).abs() < 1e-7, "{angles:?}");
         }
@@ -468,21 +499,26 @@ mod tests {
     }
 
     #[test]
+    fn a_zero_leading_coefficient_has_no_roots() {
+        assert!(poly_roots::<2>(&[1.0, 2.0, 0.0]).is_none());
+    }
+
+    #[test]
     fn lpc_of_an_all_pole_impulse_response_recovers_its_coefficients() {
         // The autocorrelation of y[n] = 1.3 y[n−1] − 0.8 y[n−2] + δ[n] obeys the Yule–Walker
-        // equations exactly, so order-11 LPC finds a1 = −1.3, a2 = 0.8 and zeros above.
-        let mut y = vec![0.0f64; 2000];
+        // equations, so order-11 LPC finds a1 = −1.3, a2 = 0.8 and (near) zeros above.
+        let mut y = vec![0.0f32; 220];
         y[0] = 1.0;
         y[1] = 1.3;
         for n in 2..y.len() {
             y[n] = 1.3 * y[n - 1] - 0.8 * y[n - 2];
         }
-        let a = lpc(&y);
+        let a = lpc_f32(&y);
         assert!(
-            (a[1] + 1.3).abs() < 1e-9 && (a[2] - 0.8).abs() < 1e-9,
+            (a[0] + 1.3).abs() < 1e-4 && (a[1] - 0.8).abs() < 1e-4,
             "{a:?}"
         );
-        assert!(a[3..].iter().all(|v| v.abs() < 1e-9), "{a:?}");
+        assert!(a[2..].iter().all(|v| v.abs() < 1e-4), "{a:?}");
     }
 
     #[test]

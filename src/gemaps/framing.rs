@@ -111,8 +111,9 @@ impl Framer {
     pub fn short_frame(&self, frame: &[f64], s: &mut FrameScratch) {
         let pad = (NFFT20 - LEN20) / 2;
         s.buf20.fill(0.0);
+        // The reference's frames are float32; the formant chain is sensitive to that rounding.
         for (i, (&x, &w)) in frame.iter().zip(&self.hamming).enumerate() {
-            s.buf20[pad + i] = x * w;
+            s.buf20[pad + i] = ((x as f32) * (w as f32)) as f64;
         }
         let _ = self
             .fft20
