@@ -605,6 +605,154 @@ impl Extractor {
 mod tests {
     use super::*;
 
+    fn lcg_noise(n: usize, amp: f32, seed: u64) -> Vec<f32> {
+        let mut st = seed;
+        (0..n)
+            .map(|_| {
+                st = st
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((st >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * amp
+            })
+            .collect()
+    }
+
+    fn tone(f: f32, amp: f32, n: usize) -> Vec<f32> {
+        (0..n)
+            .map(|i| amp * (2.0 * std::f32::consts::PI * f * i as f32 / 16_000.0).sin())
+            .collect()
+    }
+
+    fn value(set: FeatureSet, row: &[f64], name: &str) -> f64 {
+        row[set.names().iter().position(|n| *n == name).unwrap()]
+    }
+
+    #[test]
+    fn digital_silence_gives_the_reference_floor_values() {
+        let set = FeatureSet::Egemaps;
+        let row = Extractor::new(set).extract(&vec![0.0; 16_000]);
+        assert!(row.iter().all(|v| v.is_finite()));
+        assert_eq!(value(set, &row, "equivalentSoundLevel_dBp"), -120.0);
+        assert!((value(set, &row, "slopeUV0-500_sma3nz_amean") - 0.112).abs() < 1e-9);
+        assert_eq!(value(set, &row, "F0semitoneFrom27.5Hz_sma3nz_amean"), 0.0);
+        assert_eq!(value(set, &row, "VoicedSegmentsPerSec"), 0.0);
+        // The whole clip is one unvoiced run, one frame short as in openSMILE.
+        let n60 = (16_000 - 960) / 160 + 1;
+        let want = (n60 - 1 - 1) as f64 * 0.01;
+        assert!((value(set, &row, "MeanUnvoicedSegmentLength") - want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn hard_inputs_never_panic_and_give_finite_features() {
+        let n = 24_000;
+        let mut clipped = tone(220.0, 3.0, n);
+        clipped.iter_mut().for_each(|v| *v = v.clamp(-1.0, 1.0));
+        let dc: Vec<f32> = tone(180.0, 0.2, n).iter().map(|v| v + 0.5).collect();
+        let mut impulses = vec![0.0f32; n];
+        impulses.iter_mut().step_by(137).for_each(|v| *v = 1.0);
+        let inputs: Vec<(&str, Vec<f32>)> = vec![
+            ("silence", vec![0.0; n]),
+            ("clipped", clipped),
+            ("dc offset", dc),
+            ("constant", vec![0.7; n]),
+            ("tone 100 Hz", tone(100.0, 0.5, n)),
+            ("tone 440 Hz", tone(440.0, 0.5, n)),
+            ("tone 3 kHz", tone(3000.0, 0.5, n)),
+            ("tone at Nyquist/2", tone(4000.0, 0.9, n)),
+            ("noise", lcg_noise(n, 0.5, 1)),
+            ("faint noise", lcg_noise(n, 1e-6, 2)),
+            ("impulses", impulses),
+        ];
+        for set in [FeatureSet::Gemaps, FeatureSet::Egemaps] {
+            let ex = Extractor::new(set);
+            for (label, x) in &inputs {
+                let row = ex.extract(x);
+                assert_eq!(row.len(), set.names().len());
+                for (name, v) in set.names().iter().zip(&row) {
+                    assert!(v.is_finite(), "{label}: {name} = {v}");
+                }
+                let lld = ex.lld(x);
+                assert!((0..lld.frame_count()).all(|i| lld.row(i).iter().all(|v| v.is_finite())));
+            }
+        }
+    }
+
+    #[test]
+    fn a_voiced_tone_is_tracked_and_white_noise_is_not() {
+        let set = FeatureSet::Gemaps;
+        let ex = Extractor::new(set);
+        // A 150 Hz tone with harmonics: F0 ≈ 12·log2(150/27.5) ≈ 29.37 semitones.
+        let harmonic: Vec<f32> = (0..32_000)
+            .map(|i| {
+                let t = i as f32 / 16_000.0;
+                (1..=6)
+                    .map(|h| (2.0 * std::f32::consts::PI * 150.0 * h as f32 * t).sin() / h as f32)
+                    .sum::<f32>()
+                    * 0.2
+            })
+            .collect();
+        let row = ex.extract(&harmonic);
+        let f0 = value(set, &row, "F0semitoneFrom27.5Hz_sma3nz_amean");
+        assert!((f0 - 12.0 * (150.0f64 / 27.5).log2()).abs() < 0.2, "{f0}");
+        let noise = ex.extract(&lcg_noise(32_000, 0.3, 9));
+        assert_eq!(value(set, &noise, "F0semitoneFrom27.5Hz_sma3nz_amean"), 0.0);
+        assert_eq!(
+            value(set, &noise, "F1amplitudeLogRelF0_sma3nz_amean"),
+            -201.0
+        );
+    }
+
+    #[test]
+    fn segments_shorter_than_60_ms_give_a_row_of_nan() {
+        let ex = Extractor::new(FeatureSet::Gemaps);
+        for n in [0, 1, 959] {
+            let row = ex.extract(&vec![0.1; n]);
+            assert_eq!(row.len(), 62);
+            assert!(row.iter().all(|v| v.is_nan()));
+        }
+        assert!(ex.extract(&vec![0.1; 960]).iter().all(|v| v.is_finite()));
+        assert_eq!(ex.lld(&vec![0.1; 959]).frame_count(), 0);
+    }
+
+    #[test]
+    fn each_segment_is_a_fresh_analysis_of_its_samples() {
+        let ex = Extractor::new(FeatureSet::Egemaps);
+        let clip = lcg_noise(40_000, 0.2, 5)
+            .iter()
+            .zip(tone(130.0, 0.3, 40_000))
+            .map(|(a, b)| a + b)
+            .collect::<Vec<_>>();
+        let ranges = [
+            SampleRange {
+                start: 0,
+                end: 16_000,
+            },
+            SampleRange {
+                start: 8_000,
+                end: 30_000,
+            },
+            SampleRange {
+                start: 39_500,
+                end: 45_000,
+            },
+        ];
+        let rows = ex.extract_segments(&clip, &ranges);
+        assert_eq!(rows[0], ex.extract(&clip[..16_000]));
+        assert_eq!(rows[1], ex.extract(&clip[8_000..30_000]));
+        // Clipped to the clip: 500 samples remain, shorter than one frame.
+        assert!(rows[2].iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn lld_has_one_row_per_complete_60_ms_frame() {
+        let ex = Extractor::new(FeatureSet::Egemaps);
+        let m = ex.lld(&tone(200.0, 0.3, 16_000));
+        assert_eq!(m.frame_count(), (16_000 - 960) / 160 + 1);
+        assert_eq!(m.names().len(), 25);
+        assert_eq!(m.row(3).len(), 25);
+        assert!((m.frame_start_s(3) - 0.03).abs() < 1e-12);
+    }
+
     #[test]
     fn sample_ranges_round_ties_to_even() {
         let r = SampleRange::from_seconds(0.5, 2.0).unwrap();
