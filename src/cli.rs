@@ -13,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::gemaps::{self, FeatureSet, SampleRange};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::timing::{self, PeakSettings};
 
@@ -33,6 +34,8 @@ enum Command {
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
     Timing(TimingArgs),
+    /// GeMAPS / eGeMAPS features (openSMILE-compatible) as CSV: functionals per segment, or LLDs.
+    Features(FeaturesArgs),
 }
 
 /// An audio file argument with its decoding limit.
@@ -91,6 +94,26 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
+#[derive(Debug, Args)]
+struct FeaturesArgs {
+    #[command(flatten)]
+    input: AudioInput,
+    /// Feature set: `egemaps` (eGeMAPSv02, 88 functionals) or `gemaps` (GeMAPSv01b, 62).
+    #[arg(long, default_value = "egemaps", value_parser = clap::value_parser!(FeatureSet))]
+    set: FeatureSet,
+    /// CSV of segments with header `start,end` (or `start_s,end_s`), seconds; one output row each.
+    /// Without it, one row for the whole clip.
+    #[arg(long)]
+    segments: Option<PathBuf>,
+    /// Low-level descriptors instead of functionals: columns `segment,frame,time,<LLD names>`,
+    /// one row per 10 ms frame; `time` is the frame's start in seconds from the start of the clip.
+    #[arg(long)]
+    lld: bool,
+    /// Write the CSV here (atomically) instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
 /// How a command failed; decides the exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -137,6 +160,7 @@ fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
+        Command::Features(args) => features(&args),
     }
 }
 
@@ -162,6 +186,127 @@ fn timing(args: &TimingArgs) -> Result<(), Failure> {
         "gesture timing"
     );
     write_json(args.output.as_deref(), &timing)
+}
+
+/// `features`: functionals (or LLDs) of the whole clip or of each requested segment, each
+/// segment a fresh analysis of its own samples.
+fn features(args: &FeaturesArgs) -> Result<(), Failure> {
+    let clip = load_clip(&args.input.audio, args.input.max_audio_s)?;
+    let n = clip.samples().len();
+    // (start text, end text, samples): the request is echoed as written.
+    let requests: Vec<(String, String, SampleRange)> = match &args.segments {
+        Some(path) => read_segments(path, n)?,
+        None => vec![(
+            "0".to_owned(),
+            clip.duration_s().to_string(),
+            SampleRange { start: 0, end: n },
+        )],
+    };
+    let extractor = gemaps::Extractor::new(args.set);
+    let mut csv = String::new();
+    if args.lld {
+        let _ = writeln!(csv, "segment,frame,time,{}", args.set.lld_names().join(","));
+        for (i, (_, _, range)) in requests.iter().enumerate() {
+            let lld = extractor.lld(&clip.samples()[range.start..range.end]);
+            let t0 = range.start as f64 / f64::from(gemaps::SAMPLE_RATE_HZ);
+            for k in 0..lld.frame_count() {
+                let _ = write!(csv, "{i},{k},{}", t0 + lld.frame_start_s(k));
+                push_values(&mut csv, lld.row(k));
+            }
+        }
+    } else {
+        let ranges: Vec<SampleRange> = requests.iter().map(|r| r.2).collect();
+        let rows = extractor.extract_segments(clip.samples(), &ranges);
+        let _ = writeln!(csv, "segment,start,end,{}", args.set.names().join(","));
+        for (i, ((start, end, _), row)) in requests.iter().zip(&rows).enumerate() {
+            let _ = write!(csv, "{i},{start},{end}");
+            push_values(&mut csv, row);
+        }
+    }
+    write_output(args.output.as_deref(), csv.as_bytes())
+}
+
+/// `,v1,v2,…\n` with round-trippable numbers (`NaN` for missing values).
+fn push_values(csv: &mut String, values: &[f64]) {
+    for v in values {
+        let _ = write!(csv, ",{v}");
+    }
+    csv.push('\n');
+}
+
+/// Reads a segment CSV (header `start,end` or `start_s,end_s`, seconds) for a clip of
+/// `n_samples`; every problem names the line (and column) at fault.
+fn read_segments(
+    path: &Path,
+    n_samples: usize,
+) -> Result<Vec<(String, String, SampleRange)>, Failure> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read segments {}", path.display()))
+        .map_err(Failure::Input)?;
+    let bad = |line: usize, msg: String| {
+        Failure::Input(anyhow::anyhow!("{} line {line}: {msg}", path.display()))
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((h, header)) = lines.next() else {
+        return Err(bad(1, "empty file; expected a header `start,end`".into()));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    if !matches!(cols.as_slice(), ["start", "end"] | ["start_s", "end_s"]) {
+        return Err(bad(
+            h + 1,
+            format!("header {header:?} must be `start,end` or `start_s,end_s`"),
+        ));
+    }
+    let rate = f64::from(gemaps::SAMPLE_RATE_HZ);
+    let duration_s = n_samples as f64 / rate;
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() != 2 {
+            return Err(bad(
+                i + 1,
+                format!("expected 2 columns, found {}", fields.len()),
+            ));
+        }
+        let mut v = [0.0f64; 2];
+        for (c, (field, slot)) in fields.iter().zip(&mut v).enumerate() {
+            *slot = match field.parse::<f64>() {
+                Ok(x) if x.is_finite() => x,
+                _ => {
+                    return Err(bad(
+                        i + 1,
+                        format!("column {}: {field:?} is not a number of seconds", c + 1),
+                    ));
+                }
+            };
+        }
+        let [start, end] = v;
+        // Half a sample of slack: an end written as the clip's duration is inside the clip.
+        if start < 0.0 || end <= start || end > duration_s + 0.5 / rate {
+            return Err(bad(
+                i + 1,
+                format!(
+                    "segment [{start}, {end}] s is not inside the clip (0–{duration_s} s) or is empty"
+                ),
+            ));
+        }
+        let Some(mut range) = SampleRange::from_seconds(start, end) else {
+            return Err(bad(
+                i + 1,
+                format!("segment [{start}, {end}] s is not valid"),
+            ));
+        };
+        range.end = range.end.min(n_samples);
+        range.start = range.start.min(range.end);
+        out.push((fields[0].to_owned(), fields[1].to_owned(), range));
+    }
+    if out.is_empty() {
+        return Err(bad(h + 1, "no segments after the header".into()));
+    }
+    Ok(out)
 }
 
 /// The pitch contour of a clip with Praat's default settings.

@@ -204,3 +204,99 @@ fn white_noise_has_no_voiced_features_and_matches_opensmile() {
     // Unvoiced frames carry the −201 floor, and the non-zero filter keeps them.
     assert_eq!(at("F1amplitudeLogRelF0_sma3nz_amean"), -201.0);
 }
+
+// The `features` subcommand: the same numbers through the CSV contract of architecture.md §3.
+
+fn features_cli(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+        .arg("features")
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+#[test]
+fn features_command_writes_one_row_per_segment_with_the_requested_bounds() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let seg = dir.path().join("seg.csv");
+    std::fs::write(&seg, "start_s,end_s\n0.00,1.50\n1.39,2.20\n4.99,5.00\n").expect("write");
+    let out = dir.path().join("out.csv");
+    let wav = fixture("lj.wav");
+    let o = features_cli(&[
+        wav.to_str().expect("utf-8"),
+        "--set",
+        "gemaps",
+        "--segments",
+        seg.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&out).expect("output written");
+    let lines: Vec<&str> = text.lines().collect();
+    let header = format!("segment,start,end,{}", FeatureSet::Gemaps.names().join(","));
+    assert_eq!(lines[0], header);
+    assert_eq!(lines.len(), 4);
+    assert!(lines[1].starts_with("0,0.00,1.50,"));
+    assert!(lines[2].starts_with("1,1.39,2.20,"));
+    // 10 ms is shorter than one 60 ms frame: a row of NaN, not an error.
+    assert!(lines[3].starts_with("2,4.99,5.00,NaN,"));
+    // The numbers are the library's, printed round-trippably.
+    let ex = Extractor::new(FeatureSet::Gemaps);
+    let clip = samples("lj.wav");
+    let want = ex.extract(&clip[22_240..35_200]);
+    let got: Vec<f64> = lines[2]
+        .split(',')
+        .skip(3)
+        .map(|v| v.parse().expect("number"))
+        .collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn features_command_lld_rows_carry_frame_index_and_time() {
+    let wav = fixture("vowel.wav");
+    let o = features_cli(&[wav.to_str().expect("utf-8"), "--lld"]);
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).expect("utf-8");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(
+        lines[0],
+        format!(
+            "segment,frame,time,{}",
+            FeatureSet::Egemaps.lld_names().join(",")
+        )
+    );
+    // 1 s of audio: (16000 − 960) / 160 + 1 frames of 60 ms.
+    assert_eq!(lines.len() - 1, 95);
+    assert!(lines[3].starts_with("0,2,0.02,"));
+}
+
+#[test]
+fn features_command_rejects_bad_segment_files_with_exit_2() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let wav = fixture("vowel.wav");
+    for (content, needle) in [
+        ("start,end\n0,0.5\n0.2,x\n", "line 3: column 2"),
+        ("begin,end\n0,0.5\n", "line 1"),
+        ("start,end\n0.5,2.5\n", "not inside the clip"),
+        ("start,end\n0.6,0.5\n", "not inside the clip"),
+        ("start,end\n0.1\n", "expected 2 columns"),
+        ("start,end\n", "no segments"),
+    ] {
+        let seg = dir.path().join("seg.csv");
+        std::fs::write(&seg, content).expect("write");
+        let o = features_cli(&[
+            wav.to_str().expect("utf-8"),
+            "--segments",
+            seg.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{content:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        let last = err.lines().last().unwrap_or("");
+        assert!(
+            last.starts_with("error: ") && last.contains(needle),
+            "{content:?}: {last}"
+        );
+    }
+}

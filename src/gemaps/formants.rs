@@ -26,7 +26,7 @@ pub struct Formants {
     pub bandwidth_hz: [f64; N_FORMANTS],
 }
 
-/// Cosine/sine tables of the band-limited resampler.
+/// Cosine/sine tables of the band-limited resampler, bin-major (`[m·n_out + i]`).
 pub struct FormantAnalyzer {
     n_out: usize,
     n_bins: usize,
@@ -38,8 +38,6 @@ pub struct FormantAnalyzer {
 /// Buffers of one analysis.
 pub struct FormantScratch {
     y: Vec<f32>,
-    re: Vec<f32>,
-    im: Vec<f32>,
 }
 
 impl FormantAnalyzer {
@@ -58,11 +56,11 @@ impl FormantAnalyzer {
         let n_bins = k_max / 2;
         let mut cos = vec![0.0; n_out * n_bins];
         let mut sin = vec![0.0; n_out * n_bins];
-        for i in 0..n_out {
-            for m in 1..n_bins {
+        for m in 1..n_bins {
+            for i in 0..n_out {
                 let w = 2.0 * std::f64::consts::PI * (m * i) as f64 / nd;
-                cos[i * n_bins + m] = w.cos() as f32;
-                sin[i * n_bins + m] = w.sin() as f32;
+                cos[m * n_out + i] = w.cos() as f32;
+                sin[m * n_out + i] = w.sin() as f32;
             }
         }
         Self {
@@ -78,30 +76,35 @@ impl FormantAnalyzer {
     pub fn scratch(&self) -> FormantScratch {
         FormantScratch {
             y: vec![0.0; self.n_out],
-            re: vec![0.0; self.n_bins],
-            im: vec![0.0; self.n_bins],
         }
     }
 
     /// Formants of one frame from its complex spectrum (standard e^{−jωn} sign, 257 bins).
     pub fn frame(&self, spec: &[Complex<f64>], s: &mut FormantScratch) -> Formants {
-        // The resampler, autocorrelation and Levinson recursion run in float32 in the operation
-        // order of openSMILE: the LPC normal equations of this band-limited signal are badly
-        // conditioned, so the reference's rounding shows in its formants and is mirrored here.
-        for m in 0..self.n_bins {
-            s.re[m] = spec[m].re as f32;
+        // y[i] = (Re X0 + Σ_{m=1}^{kMax/2−1} (Re X_m cos 2πmi/nd − Im X_m sin 2πmi/nd)) / (Nfft/2),
+        // then autocorrelation and Levinson recursion, all in float32 and in openSMILE's
+        // operation order: the LPC normal equations of this band-limited signal are badly
+        // conditioned, so the reference's float32 rounding shows in its formants and is mirrored
+        // here (an FFT resampler in double precision measurably lowers the agreement). Every
+        // output sample accumulates its terms in the reference's order; the loop runs across
+        // output samples so that it vectorises without changing any sample's arithmetic.
+        let n_out = self.n_out;
+        let y = &mut s.y;
+        y.fill(spec[0].re as f32);
+        for m in 1..self.n_bins {
+            let re = spec[m].re as f32;
             // openSMILE's FFT stores the imaginary part with the opposite sign.
-            s.im[m] = -(spec[m].im as f32);
+            let im = -(spec[m].im as f32);
+            let cos = &self.cos[m * n_out..(m + 1) * n_out];
+            let sin = &self.sin[m * n_out..(m + 1) * n_out];
+            for ((acc, &c), &sn) in y.iter_mut().zip(cos).zip(sin) {
+                *acc += re * c;
+                *acc += im * sn;
+            }
         }
         let half = (NFFT20 / 2) as f32;
-        for (i, y) in s.y.iter_mut().enumerate() {
-            let mut acc = s.re[0];
-            let row = i * self.n_bins;
-            for m in 1..self.n_bins {
-                acc += s.re[m] * self.cos[row + m];
-                acc += s.im[m] * self.sin[row + m];
-            }
-            *y = acc / half;
+        for v in y.iter_mut() {
+            *v /= half;
         }
         let lpc = lpc_f32(&s.y);
         // openSMILE's polynomial, ascending powers: −a11, …, −a1, 1 (z^11 − a1·z^10 − … − a11).

@@ -101,8 +101,9 @@ impl Framer {
         let _ = self
             .fft60
             .process_with_scratch(&mut s.buf60, &mut s.spec60, &mut s.work60);
+        // sqrt(re² + im²) rather than the overflow-safe but slow hypot: magnitudes are small.
         for (m, c) in s.mag60.iter_mut().zip(&s.spec60) {
-            *m = c.norm();
+            *m = (c.re * c.re + c.im * c.im).sqrt();
         }
         (e / LEN60 as f64).sqrt()
     }
@@ -119,7 +120,7 @@ impl Framer {
             .fft20
             .process_with_scratch(&mut s.buf20, &mut s.spec20, &mut s.work20);
         for (m, c) in s.mag20.iter_mut().zip(&s.spec20) {
-            *m = c.norm();
+            *m = (c.re * c.re + c.im * c.im).sqrt();
         }
     }
 }

@@ -257,7 +257,7 @@ impl Extractor {
             );
             return vec![f64::NAN; self.set.names().len()];
         }
-        let raw = self.analyze(samples);
+        let raw = self.analyze(samples, false);
         self.functionals(&raw)
     }
 
@@ -295,7 +295,7 @@ impl Extractor {
                 values: Vec::new(),
             };
         }
-        let raw = self.analyze(samples);
+        let raw = self.analyze(samples, true);
         let n = raw.n60;
         let e = self.set == FeatureSet::Egemaps;
         let mut cols: Vec<Vec<f64>> = Vec::with_capacity(names.len());
@@ -361,28 +361,14 @@ impl Extractor {
         LldMatrix { names, values }
     }
 
-    /// Frame-level analysis of one input of at least [`MIN_SAMPLES`] samples.
-    fn analyze(&self, samples: &[f32]) -> Raw {
+    /// Frame-level analysis of one input of at least [`MIN_SAMPLES`] samples; formants of
+    /// unvoiced frames only when `all_formants`.
+    fn analyze(&self, samples: &[f32], all_formants: bool) -> Raw {
         let p = &*self.plan;
         let x: Vec<f64> = samples.iter().map(|&s| s as f64 * INPUT_GAIN).collect();
         let n20 = frame_count(x.len(), LEN20);
         let n60 = frame_count(x.len(), LEN60);
         let mut fs: FrameScratch = p.framer.scratch();
-
-        let mut spec = Vec::with_capacity(n20);
-        let mut formants = Vec::with_capacity(n20);
-        let mut energy = Vec::with_capacity(n20);
-        let mut prev_mag = vec![0.0; fs.mag20.len()];
-        let mut form_s = p.formants.scratch();
-        for k in 0..n20 {
-            let frame = &x[k * HOP..k * HOP + LEN20];
-            p.framer.short_frame(frame, &mut fs);
-            let prev = (k > 0).then_some(prev_mag.as_slice());
-            spec.push(p.spectral.frame(&fs.mag20, prev));
-            prev_mag.copy_from_slice(&fs.mag20);
-            formants.push(p.formants.frame(&fs.spec20, &mut form_s));
-            energy.push(mean_square(frame));
-        }
 
         let mut shs_s = p.shs.scratch();
         let mut cands: Vec<Candidates> = Vec::with_capacity(n60);
@@ -406,6 +392,28 @@ impl Extractor {
             })
             .collect();
         let semitones: Vec<f64> = f0.iter().map(|&f| semitone(f as f32)).collect();
+
+        let mut spec = Vec::with_capacity(n20);
+        let mut formants = Vec::with_capacity(n20);
+        let mut energy = Vec::with_capacity(n20);
+        let mut prev_mag = vec![0.0; fs.mag20.len()];
+        let mut form_s = p.formants.scratch();
+        for k in 0..n20 {
+            let frame = &x[k * HOP..k * HOP + LEN20];
+            p.framer.short_frame(frame, &mut fs);
+            let prev = (k > 0).then_some(prev_mag.as_slice());
+            spec.push(p.spectral.frame(&fs.mag20, prev));
+            prev_mag.copy_from_slice(&fs.mag20);
+            // Functionals use formants of voiced frames only (harmonics and the voiced copies),
+            // so unvoiced frames skip the LPC unless every frame's LLD is wanted.
+            let needed = all_formants || semitones.get(k).is_some_and(|&s| s > 1e-6);
+            formants.push(if needed {
+                p.formants.frame(&fs.spec20, &mut form_s)
+            } else {
+                Formants::default()
+            });
+            energy.push(mean_square(frame));
+        }
 
         let mut harm_s = p.harmonics.scratch();
         let mut jt = JitterTracker::new();

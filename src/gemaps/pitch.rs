@@ -30,10 +30,9 @@ pub struct Candidates {
 
 /// Precomputed tables of cSpecScale (octave spline grid, auditory weighting) and cPitchShs.
 pub struct ShsPitch {
-    /// Source abscissae log2(i·Δ) of the linear bins.
-    src_x: Vec<f64>,
-    /// Natural-spline tridiagonal factors that depend only on the abscissae.
-    sig: Vec<f64>,
+    /// Natural-spline tridiagonal factors that depend only on the abscissae: per interior
+    /// point (sig, 1/p, (sig − 1)/p, 1/(x[i+1] − x[i]), 6/(x[i+1] − x[i−1])).
+    tri: Vec<(f64, f64, f64, f64, f64)>,
     /// For each target point: lower source index, and the weights a, b and h²/6.
     splint: Vec<(usize, f64, f64, f64)>,
     aud_weight: Vec<f64>,
@@ -49,6 +48,7 @@ pub struct ShsScratch {
     u: Vec<f64>,
     spec: Vec<f32>,
     ss: Vec<f32>,
+    maxima: Vec<usize>,
 }
 
 impl ShsPitch {
@@ -60,10 +60,24 @@ impl ShsPitch {
             *x = (i as f64 * df).log2();
         }
         src_x[0] = 2.0 * src_x[1] - src_x[2];
-        let mut sig = vec![0.0; N_MAG];
+        // The decomposition of the natural-spline system depends on the abscissae only.
+        let mut tri = vec![(0.0, 0.0, 0.0, 0.0, 0.0); N_MAG];
+        let mut y2_prev = 0.0;
         for i in 1..N_MAG - 1 {
-            sig[i] = (src_x[i] - src_x[i - 1]) / (src_x[i + 1] - src_x[i - 1]);
+            let sig = (src_x[i] - src_x[i - 1]) / (src_x[i + 1] - src_x[i - 1]);
+            let p = sig * y2_prev + 2.0;
+            let y2 = (sig - 1.0) / p;
+            tri[i] = (
+                sig,
+                1.0 / p,
+                y2,
+                1.0 / (src_x[i + 1] - src_x[i]),
+                6.0 / (src_x[i + 1] - src_x[i - 1]),
+            );
+            y2_prev = y2;
         }
+        // Point i's left slope uses 1/(x[i] − x[i−1]), the right-interval term of point i − 1.
+        tri[0].3 = 1.0 / (src_x[1] - src_x[0]);
         let min_f = 25.0f64;
         let max_f = df * (N_MAG - 1) as f64;
         let n_p = N_MAG;
@@ -99,8 +113,7 @@ impl ShsPitch {
         let fmin32 = fmin_t as f32;
         let fmax32 = fmax_t as f32;
         Self {
-            src_x,
-            sig,
+            tri,
             splint,
             aud_weight,
             shifts,
@@ -117,6 +130,7 @@ impl ShsPitch {
             u: vec![0.0; N_MAG],
             spec: vec![0.0; N_MAG],
             ss: vec![0.0; N_MAG],
+            maxima: Vec::with_capacity(N_MAG),
         }
     }
 
@@ -127,19 +141,18 @@ impl ShsPitch {
         for (a, &m) in s.a.iter_mut().zip(mag) {
             *a = m as f32 as f64;
         }
-        enhance_peaks(&mut s.a);
+        enhance_peaks(&mut s.a, &mut s.maxima);
         smooth(&mut s.a);
-        // Natural cubic spline (second derivative 0 at both ends).
-        let x = &self.src_x;
+        // Natural cubic spline (second derivative 0 at both ends); the decomposition is
+        // precomputed, only the right-hand side depends on the frame.
         s.y2[0] = 0.0;
         s.u[0] = 0.0;
         for i in 1..n - 1 {
-            let sig = self.sig[i];
-            let p = sig * s.y2[i - 1] + 2.0;
-            s.y2[i] = (sig - 1.0) / p;
-            let d = (s.a[i + 1] - s.a[i]) / (x[i + 1] - x[i])
-                - (s.a[i] - s.a[i - 1]) / (x[i] - x[i - 1]);
-            s.u[i] = (6.0 * d / (x[i + 1] - x[i - 1]) - sig * s.u[i - 1]) / p;
+            let (sig, inv_p, y2, inv_right, six_over_span) = self.tri[i];
+            let inv_left = self.tri[i - 1].3;
+            let d = (s.a[i + 1] - s.a[i]) * inv_right - (s.a[i] - s.a[i - 1]) * inv_left;
+            s.y2[i] = y2;
+            s.u[i] = (six_over_span * d - sig * s.u[i - 1]) * inv_p;
         }
         s.y2[n - 1] = 0.0;
         for k in (0..n - 1).rev() {
@@ -157,11 +170,12 @@ impl ShsPitch {
             };
         }
         // Subharmonic summation in float32, as cPitchShs does it.
-        s.ss.copy_from_slice(&s.spec);
+        let (ss, spec) = (&mut s.ss, &s.spec);
+        ss.copy_from_slice(spec);
         let mut scale = COMPRESSION;
         for &shift in &self.shifts {
-            for j in shift..n {
-                s.ss[j - shift] += s.spec[j] * scale;
+            for (d, &v) in ss[..n - shift].iter_mut().zip(&spec[shift..]) {
+                *d += v * scale;
             }
             scale *= COMPRESSION;
         }
@@ -298,7 +312,7 @@ pub fn quad_from_3pts(x1: f64, y1: f64, x2: f64, y2: f64, x3: f64, y3: f64) -> (
 
 /// Zeroes the valleys between spectral peaks, keeping ±2 bins around each (smileDsp_specEnhanceSHS,
 /// including its one-peak quirk).
-fn enhance_peaks(a: &mut [f64]) {
+fn enhance_peaks(a: &mut [f64], maxima: &mut Vec<usize>) {
     let n = a.len();
     if n < 2 {
         return;
@@ -312,7 +326,7 @@ fn enhance_peaks(a: &mut [f64]) {
         }
     };
     // Collect maxima first: zeroing must not change which bins are maxima.
-    let mut maxima = Vec::new();
+    maxima.clear();
     if a[0] > a[1] {
         maxima.push(0);
     }
@@ -324,7 +338,7 @@ fn enhance_peaks(a: &mut [f64]) {
     if a[n - 1] > a[n - 2] {
         maxima.push(n - 1);
     }
-    for &m in &maxima {
+    for &m in maxima.iter() {
         if let Some(p) = prev {
             zero_between(p, m, a);
         } else {
@@ -581,7 +595,7 @@ mod tests {
         let mut a = vec![0.0; 10];
         a[5] = 1.0;
         a[6] = 0.5;
-        enhance_peaks(&mut a);
+        enhance_peaks(&mut a, &mut Vec::new());
         assert!(a[3..].iter().all(|&v| v == 0.0));
     }
 }

@@ -431,19 +431,26 @@ fn closest_peak(x: &[f64], idx: i64) -> i64 {
     }
 }
 
-/// The bin nearest `freq`, scanning up from `start` (ties round up); 0 beyond the last bin.
+/// The bin nearest `freq` at or above `start` (ties round up); 0 beyond the last bin. This is
+/// openSMILE's upward scan for the first bin above `freq`, computed directly.
 fn freq_to_bin(freq: f32, start: i64) -> i64 {
     let freq = freq as f64;
-    let mut b = start.max(0);
-    while b < N_BINS as i64 {
-        let fb = b as f64 * BIN_HZ;
-        if fb > freq {
-            let fprev = (b - 1) as f64 * BIN_HZ;
-            return if fb - freq > freq - fprev { b - 1 } else { b };
-        }
+    let n = N_BINS as i64;
+    // First bin strictly above freq.
+    let mut b = (freq / BIN_HZ).floor() as i64 + 1;
+    while b > 0 && (b - 1) as f64 * BIN_HZ > freq {
+        b -= 1;
+    }
+    while (b as f64) * BIN_HZ <= freq {
         b += 1;
     }
-    0
+    let b = b.max(start.max(0));
+    if b >= n {
+        return 0;
+    }
+    let fb = b as f64 * BIN_HZ;
+    let fprev = (b - 1) as f64 * BIN_HZ;
+    if fb - freq > freq - fprev { b - 1 } else { b }
 }
 
 fn find_harmonic_peaks(mag: &[f64], f0: f64, h: &mut [Harmonic]) {
