@@ -47,6 +47,9 @@ pub const FRAME_PERIOD_S: f64 = 0.01;
 /// openSMILE reads 16-bit PCM as s/32767, the decoder as s/32768.
 const INPUT_GAIN: f64 = 32768.0 / 32767.0;
 
+/// Inputs of up to this many 60 ms frames (about 41 s) keep their spectra for the harmonics.
+const MAG_CACHE_FRAMES: usize = 4096;
+
 /// Energy gate of the pitch: frames whose windowed RMS is not above this are unvoiced.
 const PITCH_GATE_RMS: f64 = 0.001;
 
@@ -373,10 +376,19 @@ impl Extractor {
         let mut shs_s = p.shs.scratch();
         let mut cands: Vec<Candidates> = Vec::with_capacity(n60);
         let mut e60 = Vec::with_capacity(n60);
+        // The harmonics pass needs the 60 ms spectra again once F0 is known. Slot-sized inputs
+        // keep them (as the reference's float32) instead of recomputing; long inputs recompute
+        // to bound memory.
+        let n_mag = fs.mag60.len();
+        let cache_mag = n60 <= MAG_CACHE_FRAMES;
+        let mut mag_cache: Vec<f32> = Vec::with_capacity(if cache_mag { n60 * n_mag } else { 0 });
         for k in 0..n60 {
             let frame = &x[k * HOP..k * HOP + LEN60];
             e60.push(p.framer.long_frame(frame, &mut fs));
             cands.push(p.shs.candidates(&fs.mag60, &mut shs_s));
+            if cache_mag {
+                mag_cache.extend(fs.mag60.iter().map(|&m| m as f32));
+            }
         }
         let smoothed = viterbi_smooth(&cands);
         let f0: Vec<f64> = smoothed
@@ -425,8 +437,18 @@ impl Extractor {
             jitter.push(js.jitter);
             shimmer.push(js.shimmer_db);
             let h = if f0[k] > 0.0 {
-                let frame = &x[k * HOP..k * HOP + LEN60];
-                p.framer.long_frame(frame, &mut fs);
+                if cache_mag {
+                    let cached = &mag_cache[k * n_mag..(k + 1) * n_mag];
+                    for (m, &c) in fs.mag60.iter_mut().zip(cached) {
+                        *m = c as f64;
+                    }
+                } else {
+                    let frame = &x[k * HOP..k * HOP + LEN60];
+                    p.framer.long_frame(frame, &mut fs);
+                    for m in fs.mag60.iter_mut() {
+                        *m = *m as f32 as f64;
+                    }
+                }
                 p.harmonics
                     .frame(&fs.mag60, f0[k], &formants[k].freq_hz, &mut harm_s)
             } else {

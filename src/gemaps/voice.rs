@@ -182,18 +182,23 @@ impl Default for JitterTracker {
     }
 }
 
-/// Pearson correlation of two equally long periods; 0 when either is constant.
+/// Pearson correlation of two equally long periods; 0 when either is constant. One pass over
+/// the raw sums: the periods are short and centred near zero, so cancellation is negligible.
 fn cross_corr(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len().min(y.len()) as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let my = y.iter().sum::<f64>() / n;
-    let (mut c, mut nx, mut ny) = (0.0, 0.0, 0.0);
-    for (&a, &b) in x.iter().zip(y) {
-        c += (a - mx) * (b - my);
-        nx += (a - mx) * (a - mx);
-        ny += (b - my) * (b - my);
+    let n = x.len().min(y.len());
+    let (mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for (&a, &b) in x[..n].iter().zip(&y[..n]) {
+        sx += a;
+        sy += b;
+        sxx += a * a;
+        syy += b * b;
+        sxy += a * b;
     }
-    let d = nx.sqrt() * ny.sqrt();
+    let nf = n as f64;
+    let c = sxy - sx * sy / nf;
+    let vx = (sxx - sx * sx / nf).max(0.0);
+    let vy = (syy - sy * sy / nf).max(0.0);
+    let d = vx.sqrt() * vy.sqrt();
     // The reference divides by zero here; a NaN correlation never wins a peak, nor does 0.
     if d > 0.0 { c / d } else { 0.0 }
 }
