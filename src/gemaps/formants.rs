@@ -158,13 +158,14 @@ impl Default for FormantAnalyzer {
 /// `smileDsp_calcLpcAcf` compute it: `[a1, …, a11]` of A(z) = 1 + Σ a_k z^−k, all zero when the
 /// frame has no energy.
 fn lpc_f32(y: &[f32]) -> [f32; ORDER] {
+    // Each lag accumulates y[i]·y[i − lag] for ascending i, as the reference does; the lags run
+    // side by side so that their independent sums overlap in the pipeline.
     let mut r = [0.0f32; ORDER + 1];
-    for (lag, rl) in r.iter_mut().enumerate() {
-        let mut acc = 0.0f32;
-        for i in lag..y.len() {
-            acc += y[i] * y[i - lag];
+    for i in 0..y.len() {
+        let yi = y[i];
+        for lag in 0..=ORDER.min(i) {
+            r[lag] += yi * y[i - lag];
         }
-        *rl = acc;
     }
     let mut a = [0.0f32; ORDER];
     if r[0] == 0.0 || !r[0].is_finite() {
