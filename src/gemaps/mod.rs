@@ -708,6 +708,20 @@ mod tests {
     }
 
     #[test]
+    fn non_finite_samples_do_not_panic() {
+        // Float WAVs can carry NaN or infinities; the features may be NaN but nothing panics.
+        let mut x = tone(200.0, 0.3, 8_000);
+        x[1000] = f32::NAN;
+        x[3000] = f32::INFINITY;
+        x[5000] = f32::NEG_INFINITY;
+        for set in [FeatureSet::Gemaps, FeatureSet::Egemaps] {
+            let ex = Extractor::new(set);
+            assert_eq!(ex.extract(&x).len(), set.names().len());
+            assert_eq!(ex.lld(&x).frame_count(), (8_000 - 960) / 160 + 1);
+        }
+    }
+
+    #[test]
     fn a_voiced_tone_is_tracked_and_white_noise_is_not() {
         let set = FeatureSet::Gemaps;
         let ex = Extractor::new(set);
