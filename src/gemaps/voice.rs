@@ -186,14 +186,29 @@ impl Default for JitterTracker {
 /// the raw sums: the periods are short and centred near zero, so cancellation is negligible.
 fn cross_corr(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len().min(y.len());
-    let (mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (&a, &b) in x[..n].iter().zip(&y[..n]) {
-        sx += a;
-        sy += b;
-        sxx += a * a;
-        syy += b * b;
-        sxy += a * b;
+    // Four interleaved partial sums per moment, so that the loop vectorises.
+    let mut acc = [[0.0f64; 4]; 5];
+    let (xc, yc) = (x[..n].chunks_exact(4), y[..n].chunks_exact(4));
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (a4, b4) in xc.zip(yc) {
+        for l in 0..4 {
+            let (a, b) = (a4[l], b4[l]);
+            acc[0][l] += a;
+            acc[1][l] += b;
+            acc[2][l] += a * a;
+            acc[3][l] += b * b;
+            acc[4][l] += a * b;
+        }
     }
+    for (&a, &b) in xr.iter().zip(yr) {
+        acc[0][0] += a;
+        acc[1][0] += b;
+        acc[2][0] += a * a;
+        acc[3][0] += b * b;
+        acc[4][0] += a * b;
+    }
+    let total = |k: usize| (acc[k][0] + acc[k][1]) + (acc[k][2] + acc[k][3]);
+    let (sx, sy, sxx, syy, sxy) = (total(0), total(1), total(2), total(3), total(4));
     let nf = n as f64;
     let c = sxy - sx * sy / nf;
     let vx = (sxx - sx * sx / nf).max(0.0);
