@@ -19,7 +19,7 @@ pub mod pitch;
 // Stage 3: pitch contour → gesture slots (peaks, windows, room).
 pub mod timing;
 
-// Stage 4: slot windows → GeMAPS / eGeMAPS features (openSMILE-compatible).
+// Stage 4: slot windows of the clip → GeMAPS / eGeMAPS functionals (openSMILE-compatible).
 pub mod gemaps;
 
 // Offline: stroke intervals in motion capture.

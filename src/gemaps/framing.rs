@@ -101,8 +101,9 @@ impl Framer {
         let _ = self
             .fft60
             .process_with_scratch(&mut s.buf60, &mut s.spec60, &mut s.work60);
+        // sqrt(re² + im²) rather than the overflow-safe but slow hypot: magnitudes are small.
         for (m, c) in s.mag60.iter_mut().zip(&s.spec60) {
-            *m = c.norm();
+            *m = (c.re * c.re + c.im * c.im).sqrt();
         }
         (e / LEN60 as f64).sqrt()
     }
@@ -111,14 +112,15 @@ impl Framer {
     pub fn short_frame(&self, frame: &[f64], s: &mut FrameScratch) {
         let pad = (NFFT20 - LEN20) / 2;
         s.buf20.fill(0.0);
+        // The reference's frames are float32; the formant chain is sensitive to that rounding.
         for (i, (&x, &w)) in frame.iter().zip(&self.hamming).enumerate() {
-            s.buf20[pad + i] = x * w;
+            s.buf20[pad + i] = ((x as f32) * (w as f32)) as f64;
         }
         let _ = self
             .fft20
             .process_with_scratch(&mut s.buf20, &mut s.spec20, &mut s.work20);
         for (m, c) in s.mag20.iter_mut().zip(&s.spec20) {
-            *m = c.norm();
+            *m = (c.re * c.re + c.im * c.im).sqrt();
         }
     }
 }

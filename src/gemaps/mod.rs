@@ -47,6 +47,9 @@ pub const FRAME_PERIOD_S: f64 = 0.01;
 /// openSMILE reads 16-bit PCM as s/32767, the decoder as s/32768.
 const INPUT_GAIN: f64 = 32768.0 / 32767.0;
 
+/// Inputs of up to this many 60 ms frames (about 41 s) keep their spectra for the harmonics.
+const MAG_CACHE_FRAMES: usize = 4096;
+
 /// Energy gate of the pitch: frames whose windowed RMS is not above this are unvoiced.
 const PITCH_GATE_RMS: f64 = 0.001;
 
@@ -257,7 +260,7 @@ impl Extractor {
             );
             return vec![f64::NAN; self.set.names().len()];
         }
-        let raw = self.analyze(samples);
+        let raw = self.analyze(samples, false);
         self.functionals(&raw)
     }
 
@@ -295,7 +298,7 @@ impl Extractor {
                 values: Vec::new(),
             };
         }
-        let raw = self.analyze(samples);
+        let raw = self.analyze(samples, true);
         let n = raw.n60;
         let e = self.set == FeatureSet::Egemaps;
         let mut cols: Vec<Vec<f64>> = Vec::with_capacity(names.len());
@@ -361,36 +364,31 @@ impl Extractor {
         LldMatrix { names, values }
     }
 
-    /// Frame-level analysis of one input of at least [`MIN_SAMPLES`] samples.
-    fn analyze(&self, samples: &[f32]) -> Raw {
+    /// Frame-level analysis of one input of at least [`MIN_SAMPLES`] samples; formants of
+    /// unvoiced frames only when `all_formants`.
+    fn analyze(&self, samples: &[f32], all_formants: bool) -> Raw {
         let p = &*self.plan;
         let x: Vec<f64> = samples.iter().map(|&s| s as f64 * INPUT_GAIN).collect();
         let n20 = frame_count(x.len(), LEN20);
         let n60 = frame_count(x.len(), LEN60);
         let mut fs: FrameScratch = p.framer.scratch();
 
-        let mut spec = Vec::with_capacity(n20);
-        let mut formants = Vec::with_capacity(n20);
-        let mut energy = Vec::with_capacity(n20);
-        let mut prev_mag = vec![0.0; fs.mag20.len()];
-        let mut form_s = p.formants.scratch();
-        for k in 0..n20 {
-            let frame = &x[k * HOP..k * HOP + LEN20];
-            p.framer.short_frame(frame, &mut fs);
-            let prev = (k > 0).then_some(prev_mag.as_slice());
-            spec.push(p.spectral.frame(&fs.mag20, prev));
-            prev_mag.copy_from_slice(&fs.mag20);
-            formants.push(p.formants.frame(&fs.spec20, &mut form_s));
-            energy.push(mean_square(frame));
-        }
-
         let mut shs_s = p.shs.scratch();
         let mut cands: Vec<Candidates> = Vec::with_capacity(n60);
         let mut e60 = Vec::with_capacity(n60);
+        // The harmonics pass needs the 60 ms spectra again once F0 is known. Slot-sized inputs
+        // keep them (as the reference's float32) instead of recomputing; long inputs recompute
+        // to bound memory.
+        let n_mag = fs.mag60.len();
+        let cache_mag = n60 <= MAG_CACHE_FRAMES;
+        let mut mag_cache: Vec<f32> = Vec::with_capacity(if cache_mag { n60 * n_mag } else { 0 });
         for k in 0..n60 {
             let frame = &x[k * HOP..k * HOP + LEN60];
             e60.push(p.framer.long_frame(frame, &mut fs));
             cands.push(p.shs.candidates(&fs.mag60, &mut shs_s));
+            if cache_mag {
+                mag_cache.extend(fs.mag60.iter().map(|&m| m as f32));
+            }
         }
         let smoothed = viterbi_smooth(&cands);
         let f0: Vec<f64> = smoothed
@@ -407,6 +405,28 @@ impl Extractor {
             .collect();
         let semitones: Vec<f64> = f0.iter().map(|&f| semitone(f as f32)).collect();
 
+        let mut spec = Vec::with_capacity(n20);
+        let mut formants = Vec::with_capacity(n20);
+        let mut energy = Vec::with_capacity(n20);
+        let mut prev_mag = vec![0.0; fs.mag20.len()];
+        let mut form_s = p.formants.scratch();
+        for k in 0..n20 {
+            let frame = &x[k * HOP..k * HOP + LEN20];
+            p.framer.short_frame(frame, &mut fs);
+            let prev = (k > 0).then_some(prev_mag.as_slice());
+            spec.push(p.spectral.frame(&fs.mag20, prev));
+            prev_mag.copy_from_slice(&fs.mag20);
+            // Functionals use formants of voiced frames only (harmonics and the voiced copies),
+            // so unvoiced frames skip the LPC unless every frame's LLD is wanted.
+            let needed = all_formants || semitones.get(k).is_some_and(|&s| s > 1e-6);
+            formants.push(if needed {
+                p.formants.frame(&fs.spec20, &mut form_s)
+            } else {
+                Formants::default()
+            });
+            energy.push(mean_square(frame));
+        }
+
         let mut harm_s = p.harmonics.scratch();
         let mut jt = JitterTracker::new();
         let mut harm = Vec::with_capacity(n60);
@@ -417,8 +437,18 @@ impl Extractor {
             jitter.push(js.jitter);
             shimmer.push(js.shimmer_db);
             let h = if f0[k] > 0.0 {
-                let frame = &x[k * HOP..k * HOP + LEN60];
-                p.framer.long_frame(frame, &mut fs);
+                if cache_mag {
+                    let cached = &mag_cache[k * n_mag..(k + 1) * n_mag];
+                    for (m, &c) in fs.mag60.iter_mut().zip(cached) {
+                        *m = c as f64;
+                    }
+                } else {
+                    let frame = &x[k * HOP..k * HOP + LEN60];
+                    p.framer.long_frame(frame, &mut fs);
+                    for m in fs.mag60.iter_mut() {
+                        *m = *m as f32 as f64;
+                    }
+                }
                 p.harmonics
                     .frame(&fs.mag60, f0[k], &formants[k].freq_hz, &mut harm_s)
             } else {
@@ -604,6 +634,168 @@ impl Extractor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn lcg_noise(n: usize, amp: f32, seed: u64) -> Vec<f32> {
+        let mut st = seed;
+        (0..n)
+            .map(|_| {
+                st = st
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((st >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0) * amp
+            })
+            .collect()
+    }
+
+    fn tone(f: f32, amp: f32, n: usize) -> Vec<f32> {
+        (0..n)
+            .map(|i| amp * (2.0 * std::f32::consts::PI * f * i as f32 / 16_000.0).sin())
+            .collect()
+    }
+
+    fn value(set: FeatureSet, row: &[f64], name: &str) -> f64 {
+        row[set.names().iter().position(|n| *n == name).unwrap()]
+    }
+
+    #[test]
+    fn digital_silence_gives_the_reference_floor_values() {
+        let set = FeatureSet::Egemaps;
+        let row = Extractor::new(set).extract(&vec![0.0; 16_000]);
+        assert!(row.iter().all(|v| v.is_finite()));
+        assert_eq!(value(set, &row, "equivalentSoundLevel_dBp"), -120.0);
+        assert!((value(set, &row, "slopeUV0-500_sma3nz_amean") - 0.112).abs() < 1e-9);
+        assert_eq!(value(set, &row, "F0semitoneFrom27.5Hz_sma3nz_amean"), 0.0);
+        assert_eq!(value(set, &row, "VoicedSegmentsPerSec"), 0.0);
+        // The whole clip is one unvoiced run, one frame short as in openSMILE.
+        let n60 = (16_000 - 960) / 160 + 1;
+        let want = (n60 - 1 - 1) as f64 * 0.01;
+        assert!((value(set, &row, "MeanUnvoicedSegmentLength") - want).abs() < 1e-9);
+    }
+
+    #[test]
+    fn hard_inputs_never_panic_and_give_finite_features() {
+        let n = 24_000;
+        let mut clipped = tone(220.0, 3.0, n);
+        clipped.iter_mut().for_each(|v| *v = v.clamp(-1.0, 1.0));
+        let dc: Vec<f32> = tone(180.0, 0.2, n).iter().map(|v| v + 0.5).collect();
+        let mut impulses = vec![0.0f32; n];
+        impulses.iter_mut().step_by(137).for_each(|v| *v = 1.0);
+        let inputs: Vec<(&str, Vec<f32>)> = vec![
+            ("silence", vec![0.0; n]),
+            ("clipped", clipped),
+            ("dc offset", dc),
+            ("constant", vec![0.7; n]),
+            ("tone 100 Hz", tone(100.0, 0.5, n)),
+            ("tone 440 Hz", tone(440.0, 0.5, n)),
+            ("tone 3 kHz", tone(3000.0, 0.5, n)),
+            ("tone at Nyquist/2", tone(4000.0, 0.9, n)),
+            ("noise", lcg_noise(n, 0.5, 1)),
+            ("faint noise", lcg_noise(n, 1e-6, 2)),
+            ("impulses", impulses),
+        ];
+        for set in [FeatureSet::Gemaps, FeatureSet::Egemaps] {
+            let ex = Extractor::new(set);
+            for (label, x) in &inputs {
+                let row = ex.extract(x);
+                assert_eq!(row.len(), set.names().len());
+                for (name, v) in set.names().iter().zip(&row) {
+                    assert!(v.is_finite(), "{label}: {name} = {v}");
+                }
+                let lld = ex.lld(x);
+                assert!((0..lld.frame_count()).all(|i| lld.row(i).iter().all(|v| v.is_finite())));
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_samples_do_not_panic() {
+        // Float WAVs can carry NaN or infinities; the features may be NaN but nothing panics.
+        let mut x = tone(200.0, 0.3, 8_000);
+        x[1000] = f32::NAN;
+        x[3000] = f32::INFINITY;
+        x[5000] = f32::NEG_INFINITY;
+        for set in [FeatureSet::Gemaps, FeatureSet::Egemaps] {
+            let ex = Extractor::new(set);
+            assert_eq!(ex.extract(&x).len(), set.names().len());
+            assert_eq!(ex.lld(&x).frame_count(), (8_000 - 960) / 160 + 1);
+        }
+    }
+
+    #[test]
+    fn a_voiced_tone_is_tracked_and_white_noise_is_not() {
+        let set = FeatureSet::Gemaps;
+        let ex = Extractor::new(set);
+        // A 150 Hz tone with harmonics: F0 ≈ 12·log2(150/27.5) ≈ 29.37 semitones.
+        let harmonic: Vec<f32> = (0..32_000)
+            .map(|i| {
+                let t = i as f32 / 16_000.0;
+                (1..=6)
+                    .map(|h| (2.0 * std::f32::consts::PI * 150.0 * h as f32 * t).sin() / h as f32)
+                    .sum::<f32>()
+                    * 0.2
+            })
+            .collect();
+        let row = ex.extract(&harmonic);
+        let f0 = value(set, &row, "F0semitoneFrom27.5Hz_sma3nz_amean");
+        assert!((f0 - 12.0 * (150.0f64 / 27.5).log2()).abs() < 0.2, "{f0}");
+        let noise = ex.extract(&lcg_noise(32_000, 0.3, 9));
+        assert_eq!(value(set, &noise, "F0semitoneFrom27.5Hz_sma3nz_amean"), 0.0);
+        assert_eq!(
+            value(set, &noise, "F1amplitudeLogRelF0_sma3nz_amean"),
+            -201.0
+        );
+    }
+
+    #[test]
+    fn segments_shorter_than_60_ms_give_a_row_of_nan() {
+        let ex = Extractor::new(FeatureSet::Gemaps);
+        for n in [0, 1, 959] {
+            let row = ex.extract(&vec![0.1; n]);
+            assert_eq!(row.len(), 62);
+            assert!(row.iter().all(|v| v.is_nan()));
+        }
+        assert!(ex.extract(&vec![0.1; 960]).iter().all(|v| v.is_finite()));
+        assert_eq!(ex.lld(&vec![0.1; 959]).frame_count(), 0);
+    }
+
+    #[test]
+    fn each_segment_is_a_fresh_analysis_of_its_samples() {
+        let ex = Extractor::new(FeatureSet::Egemaps);
+        let clip = lcg_noise(40_000, 0.2, 5)
+            .iter()
+            .zip(tone(130.0, 0.3, 40_000))
+            .map(|(a, b)| a + b)
+            .collect::<Vec<_>>();
+        let ranges = [
+            SampleRange {
+                start: 0,
+                end: 16_000,
+            },
+            SampleRange {
+                start: 8_000,
+                end: 30_000,
+            },
+            SampleRange {
+                start: 39_500,
+                end: 45_000,
+            },
+        ];
+        let rows = ex.extract_segments(&clip, &ranges);
+        assert_eq!(rows[0], ex.extract(&clip[..16_000]));
+        assert_eq!(rows[1], ex.extract(&clip[8_000..30_000]));
+        // Clipped to the clip: 500 samples remain, shorter than one frame.
+        assert!(rows[2].iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn lld_has_one_row_per_complete_60_ms_frame() {
+        let ex = Extractor::new(FeatureSet::Egemaps);
+        let m = ex.lld(&tone(200.0, 0.3, 16_000));
+        assert_eq!(m.frame_count(), (16_000 - 960) / 160 + 1);
+        assert_eq!(m.names().len(), 25);
+        assert_eq!(m.row(3).len(), 25);
+        assert!((m.frame_start_s(3) - 0.03).abs() < 1e-12);
+    }
 
     #[test]
     fn sample_ranges_round_ties_to_even() {

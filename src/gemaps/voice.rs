@@ -182,18 +182,38 @@ impl Default for JitterTracker {
     }
 }
 
-/// Pearson correlation of two equally long periods; 0 when either is constant.
+/// Pearson correlation of two equally long periods; 0 when either is constant. One pass over
+/// the raw sums: the periods are short and centred near zero, so cancellation is negligible.
 fn cross_corr(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len().min(y.len()) as f64;
-    let mx = x.iter().sum::<f64>() / n;
-    let my = y.iter().sum::<f64>() / n;
-    let (mut c, mut nx, mut ny) = (0.0, 0.0, 0.0);
-    for (&a, &b) in x.iter().zip(y) {
-        c += (a - mx) * (b - my);
-        nx += (a - mx) * (a - mx);
-        ny += (b - my) * (b - my);
+    let n = x.len().min(y.len());
+    // Four interleaved partial sums per moment, so that the loop vectorises.
+    let mut acc = [[0.0f64; 4]; 5];
+    let (xc, yc) = (x[..n].chunks_exact(4), y[..n].chunks_exact(4));
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (a4, b4) in xc.zip(yc) {
+        for l in 0..4 {
+            let (a, b) = (a4[l], b4[l]);
+            acc[0][l] += a;
+            acc[1][l] += b;
+            acc[2][l] += a * a;
+            acc[3][l] += b * b;
+            acc[4][l] += a * b;
+        }
     }
-    let d = nx.sqrt() * ny.sqrt();
+    for (&a, &b) in xr.iter().zip(yr) {
+        acc[0][0] += a;
+        acc[1][0] += b;
+        acc[2][0] += a * a;
+        acc[3][0] += b * b;
+        acc[4][0] += a * b;
+    }
+    let total = |k: usize| (acc[k][0] + acc[k][1]) + (acc[k][2] + acc[k][3]);
+    let (sx, sy, sxx, syy, sxy) = (total(0), total(1), total(2), total(3), total(4));
+    let nf = n as f64;
+    let c = sxy - sx * sy / nf;
+    let vx = (sxx - sx * sx / nf).max(0.0);
+    let vy = (syy - sy * sy / nf).max(0.0);
+    let d = vx.sqrt() * vy.sqrt();
     // The reference divides by zero here; a NaN correlation never wins a peak, nor does 0.
     if d > 0.0 { c / d } else { 0.0 }
 }
@@ -431,19 +451,26 @@ fn closest_peak(x: &[f64], idx: i64) -> i64 {
     }
 }
 
-/// The bin nearest `freq`, scanning up from `start` (ties round up); 0 beyond the last bin.
+/// The bin nearest `freq` at or above `start` (ties round up); 0 beyond the last bin. This is
+/// openSMILE's upward scan for the first bin above `freq`, computed directly.
 fn freq_to_bin(freq: f32, start: i64) -> i64 {
     let freq = freq as f64;
-    let mut b = start.max(0);
-    while b < N_BINS as i64 {
-        let fb = b as f64 * BIN_HZ;
-        if fb > freq {
-            let fprev = (b - 1) as f64 * BIN_HZ;
-            return if fb - freq > freq - fprev { b - 1 } else { b };
-        }
+    let n = N_BINS as i64;
+    // First bin strictly above freq.
+    let mut b = (freq / BIN_HZ).floor() as i64 + 1;
+    while b > 0 && (b - 1) as f64 * BIN_HZ > freq {
+        b -= 1;
+    }
+    while (b as f64) * BIN_HZ <= freq {
         b += 1;
     }
-    0
+    let b = b.max(start.max(0));
+    if b >= n {
+        return 0;
+    }
+    let fb = b as f64 * BIN_HZ;
+    let fprev = (b - 1) as f64 * BIN_HZ;
+    if fb - freq > freq - fprev { b - 1 } else { b }
 }
 
 fn find_harmonic_peaks(mag: &[f64], f0: f64, h: &mut [Harmonic]) {
