@@ -14,7 +14,7 @@
 //!   at a wrist speed ≤ v_max, else the one needing the least speed; with a seed, a seeded draw
 //!   among the reachable ones weighted toward better scores.
 //!
-//! Rank mode compares normalised values on a grid of [`RANK_LEVELS`] steps (1/4095 of the
+//! Rank mode compares normalised values on a grid of [`RANK_LEVELS`] steps (1/1023 of the
 //! database's 1st–99th percentile range), so that ranks come from a per-query histogram instead
 //! of a sort: O(N) per query with no allocation, exactly equal to sorting on the same grid.
 
@@ -34,7 +34,7 @@ pub const CANDIDATES: usize = 10;
 pub const MIN_STROKE_S: f64 = 0.2;
 
 /// Rank mode's grid: normalised values in [0, 1] are compared as `round(v · (RANK_LEVELS − 1))`.
-pub const RANK_LEVELS: usize = 4096;
+pub const RANK_LEVELS: usize = 1024;
 
 /// How scores are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -107,6 +107,25 @@ pub struct RankIndex {
 
 /// Grid level of an unknown value.
 const UNKNOWN: u16 = u16::MAX;
+
+/// Σ_all w / Σ_known w for every set of known parameters (bit p = parameter p known).
+const RENORMALISATION: [f64; 32] = {
+    let mut table = [0.0; 32];
+    let mut mask = 1;
+    while mask < 32 {
+        let (mut all, mut known, mut p) = (0.0, 0.0, 0);
+        while p < 5 {
+            all += WEIGHTS[p];
+            if mask & (1 << p) != 0 {
+                known += WEIGHTS[p];
+            }
+            p += 1;
+        }
+        table[mask] = all / known;
+        mask += 1;
+    }
+    table
+};
 
 impl RankIndex {
     /// The grid levels of every stroke of `table` ([`UNKNOWN`] for NaN).
@@ -193,17 +212,16 @@ impl Matcher {
                 );
             }
         }
-        let total_weight: f64 = WEIGHTS.iter().sum();
         for &g in &self.eligible {
             let levels = &index.levels[g as usize];
             let mut sum = 0.0;
-            let mut known_weight = 0.0;
+            let mut known = 0usize;
             for (p, &weight) in WEIGHTS.iter().enumerate() {
                 let l = levels[p];
                 if l == UNKNOWN {
                     continue;
                 }
-                known_weight += weight;
+                known |= 1 << p;
                 sum += weight
                     * if rank {
                         f64::from(self.rank_of_level[p][usize::from(l)])
@@ -211,12 +229,12 @@ impl Matcher {
                         (f64::from(table.normalized[p][g as usize]) - query.target[p]).abs()
                     };
             }
-            if known_weight == 0.0 {
+            if known == 0 {
                 continue;
             }
             let candidate = Candidate {
                 gesture: g,
-                score: sum * (total_weight / known_weight),
+                score: sum * RENORMALISATION[known],
                 used: query.used.get(g as usize).copied().unwrap_or(false),
             };
             insert_bounded(out, candidate, CANDIDATES);
@@ -398,7 +416,8 @@ mod tests {
                     && !(query.no_repeat && used(g))
             })
             .collect();
-        let grid = |v: f32| (f64::from(v).clamp(0.0, 1.0) * 4095.0).round();
+        let top = (RANK_LEVELS - 1) as f64;
+        let grid = |v: f32| (f64::from(v).clamp(0.0, 1.0) * top).round();
         let mut all: Vec<Candidate> = Vec::new();
         for &g in &eligible {
             let mut sum = 0.0;
@@ -411,7 +430,7 @@ mod tests {
                 known += weight;
                 let term = match query.mode {
                     MatchMode::Rank => {
-                        let q = query.target[p].clamp(0.0, 1.0) * 4095.0;
+                        let q = query.target[p].clamp(0.0, 1.0) * top;
                         let mine = (grid(v) - q).abs();
                         let mut distances: Vec<f64> = eligible
                             .iter()
