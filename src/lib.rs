@@ -32,3 +32,7 @@ pub mod schedule;
 
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
+
+// Front end: the HTTP service (axum/tokio) over the pipeline; the only module besides the CLI that
+// knows about networking and async.
+pub mod server;

@@ -1,0 +1,575 @@
+openapi: 3.1.0
+info:
+  title: ExpressGesture
+  version: 0.1.0
+  summary: Co-speech gesture animation from speech audio by database matching.
+  description: |
+    Speech audio in, a gesture schedule (JSON) or animation (BVH) out, after Ferstl, Neff &
+    McDonnell, "ExpressGesture" (CAVW 2021). This document is the contract the service
+    implements and is served as written at `GET /openapi.yaml`.
+
+    Every response carries `X-Request-Id` (the client's, echoed, or a generated UUID). Responses
+    are compressed (gzip, br) when the client accepts it. Audio is processed in memory and never
+    stored.
+
+    Errors, for every status, are `{"error": {"code", "message", "request_id"}}` with a stable
+    snake_case `code`.
+
+    Generation runs on a bounded worker pool. A request is admitted before its body is read; when
+    every worker and queue place is taken the answer is an immediate 503 `overloaded` with
+    `Retry-After: 1`. The deadline (60 s by default) counts from arrival, queueing included.
+
+    When the service runs with an API key, every `/v1` route needs `Authorization: Bearer <key>`;
+    `/healthz`, `/readyz`, `/metrics` and `/openapi.yaml` stay open.
+  license:
+    name: see the repository
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearerAuth: []
+paths:
+  /v1/gestures:
+    post:
+      operationId: generateGestures
+      summary: Generate gestures for a speech clip
+      description: |
+        The body is a WAV file (PCM 8/16/24/32-bit or 32-bit float, any channel count, any
+        sample rate ≥ 8 kHz), raw or as multipart field `audio`. The query's `format` wins over
+        `Accept` (`application/json`, `application/x-bvh`); the default is JSON. Silence or noise
+        without pitch peaks is a 200 with zero gestures and a `no_pitch_peaks` warning (for BVH: a
+        full-length idle animation, the warnings in `X-ExpressGesture-Warnings`).
+      parameters:
+        - $ref: '#/components/parameters/PeakProminence'
+        - $ref: '#/components/parameters/PeakMinDistance'
+        - $ref: '#/components/parameters/MatchMode'
+        - $ref: '#/components/parameters/Speaker'
+        - $ref: '#/components/parameters/ScaleVelocity'
+        - $ref: '#/components/parameters/ScaleAcceleration'
+        - $ref: '#/components/parameters/ScaleSize'
+        - $ref: '#/components/parameters/ScaleSwivel'
+        - $ref: '#/components/parameters/ScaleHandOpening'
+        - $ref: '#/components/parameters/NoRepeat'
+        - $ref: '#/components/parameters/Fps'
+        - $ref: '#/components/parameters/Seed'
+        - $ref: '#/components/parameters/Format'
+        - $ref: '#/components/parameters/RequestId'
+      requestBody:
+        required: true
+        description: The audio file (at most the body limit, 64 MiB by default).
+        content:
+          audio/wav:
+            schema: {type: string, format: binary}
+          audio/x-wav:
+            schema: {type: string, format: binary}
+          audio/wave:
+            schema: {type: string, format: binary}
+          application/octet-stream:
+            schema: {type: string, format: binary}
+          multipart/form-data:
+            schema:
+              type: object
+              required: [audio]
+              properties:
+                audio:
+                  type: string
+                  format: binary
+                  description: The WAV file.
+      responses:
+        '200':
+          description: The schedule (JSON) or the animation (BVH).
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+            X-ExpressGesture-Warnings: {$ref: '#/components/headers/Warnings'}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Schedule'}
+            application/x-bvh:
+              schema: {type: string, description: BVH text covering the whole audio.}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '406': {$ref: '#/components/responses/NotAcceptable'}
+        '413': {$ref: '#/components/responses/TooLarge'}
+        '415': {$ref: '#/components/responses/UnsupportedMediaType'}
+        '422': {$ref: '#/components/responses/Unprocessable'}
+        '500': {$ref: '#/components/responses/Internal'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+        '504': {$ref: '#/components/responses/DeadlineExceeded'}
+  /v1/database:
+    get:
+      operationId: getDatabase
+      summary: The serving gesture database (what `db inspect --json` prints)
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: Counts, skeleton, fps, parameter statistics, sources and licences.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema: {type: object, additionalProperties: true}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '406': {$ref: '#/components/responses/NotAcceptable'}
+        '500': {$ref: '#/components/responses/Internal'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+        '504': {$ref: '#/components/responses/DeadlineExceeded'}
+  /v1/database/gestures/{id}:
+    get:
+      operationId: getGesture
+      summary: One stroke of the database, as its entry or its motion
+      parameters:
+        - name: id
+          in: path
+          required: true
+          description: The stroke's row in the database (0-based).
+          schema: {type: integer, minimum: 0, maximum: 4294967295}
+        - $ref: '#/components/parameters/Format'
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: The stroke's entry (as in `db inspect --gestures`) or its motion as BVH.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/GestureEntry'}
+            application/x-bvh:
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/NotFound'}
+        '406': {$ref: '#/components/responses/NotAcceptable'}
+        '500': {$ref: '#/components/responses/Internal'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+        '504': {$ref: '#/components/responses/DeadlineExceeded'}
+  /v1/model:
+    get:
+      operationId: getModel
+      summary: The speech→parameter model's metadata
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: Kind, feature set, what it was trained on, cross-validation scores.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema:
+                type: object
+                required: [kind]
+                properties:
+                  kind: {type: string, enum: [prior, trained]}
+                  feature_set: {type: string}
+                additionalProperties: true
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '406': {$ref: '#/components/responses/NotAcceptable'}
+        '500': {$ref: '#/components/responses/Internal'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+        '504': {$ref: '#/components/responses/DeadlineExceeded'}
+  /healthz:
+    get:
+      operationId: healthz
+      summary: Liveness
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: The process is up.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Status'}
+  /readyz:
+    get:
+      operationId: readyz
+      summary: Readiness (database and model loaded, not shutting down)
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: Ready to serve.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Status'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Prometheus metrics
+      description: |
+        `http_requests_total` and `http_request_duration_seconds` by method, route template and
+        status; `expressgesture_queue_depth`, `expressgesture_busy_workers`,
+        `expressgesture_workers`, `expressgesture_queue_capacity`.
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: Prometheus text exposition format 0.0.4.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            text/plain:
+              schema: {type: string}
+  /openapi.yaml:
+    get:
+      operationId: openapi
+      summary: This document
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: The OpenAPI document the service implements.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/yaml:
+              schema: {type: string}
+components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      description: Required on /v1 routes only when the service runs with an API key.
+  parameters:
+    PeakProminence:
+      name: peak_prominence
+      in: query
+      description: Minimum pitch-peak prominence, Hz (default 0.5).
+      schema: {type: number, minimum: 0}
+    PeakMinDistance:
+      name: peak_min_distance_s
+      in: query
+      description: Peaks this close (s) to a taller one are dropped (default 1.1).
+      schema: {type: number, minimum: 0.1, maximum: 10}
+    MatchMode:
+      name: match_mode
+      in: query
+      description: Weighted ranks (default) or weighted distances of normalised values.
+      schema: {type: string, enum: [rank, distance]}
+    Speaker:
+      name: speaker
+      in: query
+      description: Only strokes of this speaker (400 `unknown_speaker` if the database has none).
+      schema: {type: string, minLength: 1}
+    ScaleVelocity:
+      name: scale_velocity
+      in: query
+      description: Multiplier of the predicted velocity before search (default 1).
+      schema: {type: number, minimum: 0, maximum: 10}
+    ScaleAcceleration:
+      name: scale_acceleration
+      in: query
+      description: Multiplier of the predicted acceleration before search (default 1).
+      schema: {type: number, minimum: 0, maximum: 10}
+    ScaleSize:
+      name: scale_size
+      in: query
+      description: Multiplier of the predicted size before search (default 1).
+      schema: {type: number, minimum: 0, maximum: 10}
+    ScaleSwivel:
+      name: scale_swivel
+      in: query
+      description: Multiplier of the predicted swivel before search (default 1).
+      schema: {type: number, minimum: 0, maximum: 10}
+    ScaleHandOpening:
+      name: scale_hand_opening
+      in: query
+      description: Multiplier of the predicted hand opening before search (default 1).
+      schema: {type: number, minimum: 0, maximum: 10}
+    NoRepeat:
+      name: no_repeat
+      in: query
+      description: Never reuse a stroke within the request (default false).
+      schema: {type: boolean}
+    Fps:
+      name: fps
+      in: query
+      description: Frame rate of the animation (default the database's).
+      schema: {type: number, minimum: 1, maximum: 240}
+    Seed:
+      name: seed
+      in: query
+      description: Seeded alternative takes; without it the deterministic best choice.
+      schema: {type: integer, minimum: 0, maximum: 18446744073709551615}
+    Format:
+      name: format
+      in: query
+      description: Output format; wins over `Accept`.
+      schema: {type: string, enum: [json, bvh]}
+    RequestId:
+      name: X-Request-Id
+      in: header
+      description: Echoed in the response's `X-Request-Id` (a UUID is generated without it).
+      schema: {type: string}
+  headers:
+    RequestId:
+      description: The request's id (the client's, echoed, or a generated UUID).
+      required: true
+      schema: {type: string}
+    Warnings:
+      description: |
+        BVH answers only, when there are warnings: `code: message` entries separated by `, `;
+        inside an entry `%`, `,` and bytes outside printable ASCII are percent-encoded.
+      schema: {type: string}
+    RetryAfter:
+      description: Seconds to wait before retrying.
+      required: true
+      schema: {type: string, enum: ['1']}
+    WwwAuthenticate:
+      description: The auth scheme.
+      required: true
+      schema: {type: string, enum: [Bearer]}
+  responses:
+    BadRequest:
+      description: |
+        `invalid_parameter` (a query or path value out of range, unknown or repeated; the message
+        names it and its allowed range), `empty_body`, `invalid_multipart` (unreadable multipart
+        or no `audio` field), `unknown_speaker`, `bad_request` (the body could not be read).
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    Unauthorized:
+      description: '`unauthorized`: missing or wrong bearer token (only when auth is on).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+        WWW-Authenticate: {$ref: '#/components/headers/WwwAuthenticate'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    NotFound:
+      description: '`not_found`: no such gesture id (or route).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    NotAcceptable:
+      description: '`not_acceptable`: `Accept` allows no format the route serves.'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    TooLarge:
+      description: '`body_too_large` (over the body limit) or `audio_too_long` (over the audio limit, 600 s by default).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    UnsupportedMediaType:
+      description: |
+        `unsupported_media_type` (a `Content-Type` other than audio/wav, audio/x-wav, audio/wave,
+        application/octet-stream or multipart/form-data) or `unsupported_audio` (not a WAV file,
+        an encoding it cannot decode, or truncated; the message says what was found).
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    Unprocessable:
+      description: |
+        Audio that decodes but cannot be analysed: `audio_too_short` (< 0.1 s, or no samples),
+        `invalid_samples` (NaN or infinite), `sample_rate_too_low` (< 8 kHz).
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    Internal:
+      description: '`internal_error`: a failure inside the service, logged with the request id; no input should cause one.'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    Unavailable:
+      description: '`overloaded` (every worker and queue place taken) or `not_ready` (loading or shutting down).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+        Retry-After: {$ref: '#/components/headers/RetryAfter'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    DeadlineExceeded:
+      description: '`deadline_exceeded`: not finished within the deadline, counted from arrival.'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      additionalProperties: false
+      properties:
+        error:
+          type: object
+          required: [code, message, request_id]
+          additionalProperties: false
+          properties:
+            code:
+              type: string
+              enum:
+                - invalid_parameter
+                - empty_body
+                - invalid_multipart
+                - unknown_speaker
+                - bad_request
+                - unauthorized
+                - not_found
+                - method_not_allowed
+                - not_acceptable
+                - body_too_large
+                - audio_too_long
+                - unsupported_media_type
+                - unsupported_audio
+                - audio_too_short
+                - invalid_samples
+                - sample_rate_too_low
+                - internal_error
+                - overloaded
+                - not_ready
+                - deadline_exceeded
+            message: {type: string, description: What was wrong and how to fix it.}
+            request_id: {type: string}
+    Status:
+      type: object
+      required: [status]
+      properties:
+        status: {type: string, enum: [ok, ready]}
+    Interval:
+      type: object
+      required: [start_s, end_s]
+      additionalProperties: false
+      properties:
+        start_s: {type: number}
+        end_s: {type: number}
+    ParameterValues:
+      type: object
+      description: The five expressive parameters; unknown ones are left out, never null.
+      additionalProperties: false
+      properties:
+        velocity: {type: number}
+        acceleration: {type: number}
+        size: {type: number}
+        swivel: {type: number}
+        hand_opening: {type: number}
+    Hand:
+      type: string
+      enum: [left, right, both]
+    Schedule:
+      type: object
+      description: The Schedule JSON (`docs/architecture.md` §5), readable by Unity's JsonUtility.
+      required: [schema, audio, fps, database, model, settings, gestures, warnings]
+      additionalProperties: false
+      properties:
+        schema: {type: string, const: expressgesture.schedule/1}
+        audio:
+          type: object
+          required: [duration_s, sample_rate_hz, analysis_rate_hz]
+          additionalProperties: false
+          properties:
+            duration_s: {type: number, minimum: 0}
+            sample_rate_hz: {type: integer, minimum: 8000}
+            analysis_rate_hz: {type: integer}
+        fps: {type: number, minimum: 1, maximum: 240}
+        database:
+          type: object
+          required: [id, gestures, parameters, license]
+          additionalProperties: false
+          properties:
+            id: {type: string}
+            gestures: {type: integer, minimum: 0}
+            parameters:
+              type: array
+              items: {type: string, enum: [velocity, acceleration, size, swivel, hand_opening]}
+            license: {type: string}
+        model:
+          type: object
+          required: [id, kind]
+          additionalProperties: false
+          properties:
+            id: {type: string}
+            kind: {type: string, enum: [prior, trained]}
+        settings:
+          type: object
+          required: [match_mode, peak_prominence, peak_min_distance_s, no_repeat]
+          additionalProperties: false
+          properties:
+            match_mode: {type: string, enum: [rank, distance]}
+            peak_prominence: {type: number}
+            peak_min_distance_s: {type: number}
+            no_repeat: {type: boolean}
+            speaker: {type: string}
+            seed: {type: integer, minimum: 0}
+            scale: {$ref: '#/components/schemas/ParameterValues'}
+        gestures:
+          type: array
+          items: {$ref: '#/components/schemas/ScheduledGesture'}
+        warnings:
+          type: array
+          items:
+            type: object
+            required: [code, message]
+            additionalProperties: false
+            properties:
+              code: {type: string}
+              message: {type: string}
+    ScheduledGesture:
+      type: object
+      required: [index, pitch_peak_s, window, preparation, stroke, predicted, match]
+      additionalProperties: false
+      properties:
+        index: {type: integer, minimum: 0}
+        pitch_peak_s: {type: number}
+        window: {$ref: '#/components/schemas/Interval'}
+        preparation:
+          type: object
+          required: [start_s, end_s, from]
+          additionalProperties: false
+          properties:
+            start_s: {type: number}
+            end_s: {type: number}
+            from: {type: string, enum: [rest, previous]}
+        stroke: {$ref: '#/components/schemas/Interval'}
+        retraction: {$ref: '#/components/schemas/Interval'}
+        predicted: {$ref: '#/components/schemas/ParameterValues'}
+        match:
+          type: object
+          required: [gesture_id, source, speaker, hand, params, raw, score, candidates_considered]
+          additionalProperties: false
+          properties:
+            gesture_id: {type: integer, minimum: 0}
+            source: {type: string}
+            speaker: {type: string}
+            hand: {$ref: '#/components/schemas/Hand'}
+            params: {$ref: '#/components/schemas/ParameterValues'}
+            raw: {$ref: '#/components/schemas/ParameterValues'}
+            score: {type: number}
+            candidates_considered: {type: integer, minimum: 0}
+    GestureEntry:
+      type: object
+      description: One stroke as `db inspect --gestures` lists it (`docs/architecture.md` §6).
+      required: [id, source, start_frame, end_frame, hand, speaker, raw, normalized]
+      properties:
+        id: {type: integer, minimum: 0}
+        source: {type: string}
+        start_frame: {type: integer, minimum: 0}
+        end_frame: {type: integer, minimum: 0}
+        hand: {$ref: '#/components/schemas/Hand'}
+        speaker: {type: string}
+        raw: {$ref: '#/components/schemas/ParameterValues'}
+        normalized: {$ref: '#/components/schemas/ParameterValues'}

@@ -1,0 +1,546 @@
+//! Request parsing that is the same on every route: the output format (query `format` over
+//! `Accept`), the tuning parameters of the query string, and the request body's kind.
+//!
+//! The query is parsed by hand rather than with serde so that every bad value becomes a 400
+//! `invalid_parameter` naming the parameter and its allowed range, and unknown or repeated
+//! parameters are refused instead of silently ignored. [`GENERATE_PARAMS`] is the table the
+//! parser, the error messages and the OpenAPI drift test share.
+
+use axum::http::{HeaderMap, header};
+
+use super::error::ApiError;
+use crate::matching::MatchMode;
+use crate::pipeline::{GenerateRequest, SCALE_NAMES};
+
+/// An output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// `application/json`.
+    Json,
+    /// `application/x-bvh`.
+    Bvh,
+}
+
+impl Format {
+    /// The media type sent in `Content-Type`.
+    pub fn media_type(self) -> &'static str {
+        match self {
+            Self::Json => "application/json",
+            Self::Bvh => "application/x-bvh",
+        }
+    }
+
+    fn query_name(self) -> &'static str {
+        match self {
+            Self::Json => "json",
+            Self::Bvh => "bvh",
+        }
+    }
+}
+
+/// The type and range of one query parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ParamKind {
+    /// A finite number in `min..=max` (no upper bound when `max` is `None`).
+    Number {
+        /// Smallest allowed value.
+        min: f64,
+        /// Largest allowed value.
+        max: Option<f64>,
+    },
+    /// An unsigned 64-bit integer.
+    U64,
+    /// `true` or `false`.
+    Bool,
+    /// One of the listed words.
+    Enum(&'static [&'static str]),
+    /// A non-empty string.
+    Text,
+}
+
+/// One query parameter of `POST /v1/gestures`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QueryParam {
+    /// Its name in the query string.
+    pub name: &'static str,
+    /// Its type and range.
+    pub kind: ParamKind,
+}
+
+const SCALE: ParamKind = ParamKind::Number {
+    min: 0.0,
+    max: Some(10.0),
+};
+
+/// Every query parameter of `POST /v1/gestures`, with the ranges of
+/// [`GenerateRequest::validate`] (`docs/architecture.md` §3).
+pub const GENERATE_PARAMS: &[QueryParam] = &[
+    QueryParam {
+        name: "peak_prominence",
+        kind: ParamKind::Number {
+            min: 0.0,
+            max: None,
+        },
+    },
+    QueryParam {
+        name: "peak_min_distance_s",
+        kind: ParamKind::Number {
+            min: 0.1,
+            max: Some(10.0),
+        },
+    },
+    QueryParam {
+        name: "match_mode",
+        kind: ParamKind::Enum(&["rank", "distance"]),
+    },
+    QueryParam {
+        name: "speaker",
+        kind: ParamKind::Text,
+    },
+    QueryParam {
+        name: SCALE_NAMES[0],
+        kind: SCALE,
+    },
+    QueryParam {
+        name: SCALE_NAMES[1],
+        kind: SCALE,
+    },
+    QueryParam {
+        name: SCALE_NAMES[2],
+        kind: SCALE,
+    },
+    QueryParam {
+        name: SCALE_NAMES[3],
+        kind: SCALE,
+    },
+    QueryParam {
+        name: SCALE_NAMES[4],
+        kind: SCALE,
+    },
+    QueryParam {
+        name: "no_repeat",
+        kind: ParamKind::Bool,
+    },
+    QueryParam {
+        name: "fps",
+        kind: ParamKind::Number {
+            min: 1.0,
+            max: Some(240.0),
+        },
+    },
+    QueryParam {
+        name: "seed",
+        kind: ParamKind::U64,
+    },
+    FORMAT_PARAM,
+];
+
+/// `format=json|bvh`, on every route that can answer in both.
+pub const FORMAT_PARAM: QueryParam = QueryParam {
+    name: "format",
+    kind: ParamKind::Enum(&["json", "bvh"]),
+};
+
+fn describe(param: &QueryParam) -> String {
+    match param.kind {
+        ParamKind::Number {
+            min,
+            max: Some(max),
+        } => format!("a number between {min} and {max}"),
+        ParamKind::Number { min, max: None } => format!("a number ≥ {min}"),
+        ParamKind::U64 => "an integer between 0 and 18446744073709551615".to_string(),
+        ParamKind::Bool => "true or false".to_string(),
+        ParamKind::Enum(words) => format!("one of {}", words.join(", ")),
+        ParamKind::Text => "a non-empty string".to_string(),
+    }
+}
+
+fn invalid(param: &QueryParam, raw: &str) -> ApiError {
+    ApiError::InvalidParameter {
+        name: param.name.to_string(),
+        message: format!("{} must be {}, got {raw:?}", param.name, describe(param)),
+    }
+}
+
+/// The query string as name/value pairs, decoded; refuses repeated names and names not in
+/// `allowed`.
+///
+/// # Errors
+/// [`ApiError::InvalidParameter`] for an undecodable, unknown or repeated parameter.
+pub fn query_pairs(
+    query: Option<&str>,
+    allowed: &[QueryParam],
+) -> Result<Vec<(QueryParam, String)>, ApiError> {
+    let pairs: Vec<(String, String)> =
+        serde_urlencoded::from_str(query.unwrap_or("")).map_err(|e| {
+            ApiError::InvalidParameter {
+                name: "query".into(),
+                message: format!("the query string cannot be decoded: {e}"),
+            }
+        })?;
+    let mut seen: Vec<(QueryParam, String)> = Vec::with_capacity(pairs.len());
+    for (name, value) in pairs {
+        let Some(param) = allowed.iter().find(|p| p.name == name) else {
+            let known: Vec<&str> = allowed.iter().map(|p| p.name).collect();
+            return Err(ApiError::InvalidParameter {
+                message: format!(
+                    "unknown query parameter {name:?}; this route takes: {}",
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ),
+                name,
+            });
+        };
+        if seen.iter().any(|(p, _)| p.name == name) {
+            return Err(ApiError::InvalidParameter {
+                message: format!("query parameter {name:?} is given more than once"),
+                name,
+            });
+        }
+        seen.push((*param, value));
+    }
+    Ok(seen)
+}
+
+fn number(param: &QueryParam, raw: &str) -> Result<f64, ApiError> {
+    raw.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| invalid(param, raw))
+}
+
+/// The `format` parameter's value, if given.
+///
+/// # Errors
+/// [`ApiError::InvalidParameter`] for anything but `json` or `bvh`.
+pub fn format_value(raw: &str) -> Result<Format, ApiError> {
+    match raw {
+        "json" => Ok(Format::Json),
+        "bvh" => Ok(Format::Bvh),
+        _ => Err(invalid(&FORMAT_PARAM, raw)),
+    }
+}
+
+/// Parses the query of `POST /v1/gestures` into the engine's request (ranges checked by
+/// [`GenerateRequest::validate`]) and the explicit format, if any.
+///
+/// # Errors
+/// [`ApiError::InvalidParameter`] naming the first bad parameter and its range.
+pub fn generate_request(
+    query: Option<&str>,
+    max_audio_s: f64,
+) -> Result<(GenerateRequest, Option<Format>), ApiError> {
+    let mut request = GenerateRequest {
+        max_audio_s,
+        ..GenerateRequest::default()
+    };
+    let mut format = None;
+    for (param, raw) in query_pairs(query, GENERATE_PARAMS)? {
+        match param.name {
+            "peak_prominence" => request.peak_prominence = number(&param, &raw)?,
+            "peak_min_distance_s" => request.peak_min_distance_s = number(&param, &raw)?,
+            "fps" => request.fps = Some(number(&param, &raw)?),
+            "match_mode" => {
+                request.match_mode = match raw.as_str() {
+                    "rank" => MatchMode::Rank,
+                    "distance" => MatchMode::Distance,
+                    _ => return Err(invalid(&param, &raw)),
+                }
+            }
+            "speaker" if raw.is_empty() => return Err(invalid(&param, &raw)),
+            "speaker" => request.speaker = Some(raw),
+            "no_repeat" => {
+                request.no_repeat = match raw.as_str() {
+                    "true" => true,
+                    "false" => false,
+                    _ => return Err(invalid(&param, &raw)),
+                }
+            }
+            "seed" => {
+                request.seed = Some(raw.parse::<u64>().map_err(|_| invalid(&param, &raw))?);
+            }
+            "format" => format = Some(format_value(&raw)?),
+            name => {
+                if let Some(i) = SCALE_NAMES.iter().position(|s| *s == name) {
+                    request.scale[i] = number(&param, &raw)?;
+                }
+            }
+        }
+    }
+    request.validate()?;
+    Ok((request, format))
+}
+
+/// The format to answer in: the query's `format` when given, else the best of `offers` that
+/// `Accept` allows (`q` values honoured, ties to the earlier offer), `offers[0]` without `Accept`.
+///
+/// # Errors
+/// [`ApiError::NotAcceptable`] when `Accept` allows none of `offers`.
+pub fn negotiate(
+    explicit: Option<Format>,
+    headers: &HeaderMap,
+    offers: &[Format],
+) -> Result<Format, ApiError> {
+    if let Some(format) = explicit {
+        return Ok(format);
+    }
+    let accept: Vec<&str> = headers
+        .get_all(header::ACCEPT)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .collect();
+    let ranges: Vec<(String, f32)> = accept
+        .iter()
+        .flat_map(|v| v.split(','))
+        .filter_map(media_range)
+        .collect();
+    if ranges.is_empty() {
+        return Ok(offers[0]);
+    }
+    let mut best: Option<(Format, f32)> = None;
+    for &offer in offers {
+        let q = quality(offer.media_type(), &ranges);
+        if q > 0.0 && best.is_none_or(|(_, b)| q > b) {
+            best = Some((offer, q));
+        }
+    }
+    best.map(|(f, _)| f).ok_or_else(|| {
+        let names: Vec<&str> = offers.iter().map(|f| f.media_type()).collect();
+        let query: Vec<&str> = offers.iter().map(|f| f.query_name()).collect();
+        ApiError::NotAcceptable(format!(
+            "Accept allows none of {}; send one of them in Accept{}",
+            names.join(", "),
+            if offers.len() > 1 {
+                format!(" or use ?format={}", query.join("|"))
+            } else {
+                String::new()
+            }
+        ))
+    })
+}
+
+/// `type/subtype;q=…` → (lower-case range, q); `None` for an element that cannot be read.
+fn media_range(element: &str) -> Option<(String, f32)> {
+    let mut parts = element.split(';');
+    let range = parts.next()?.trim().to_ascii_lowercase();
+    if !range.contains('/') {
+        return None;
+    }
+    let mut q = 1.0;
+    for param in parts {
+        if let Some((name, value)) = param.split_once('=')
+            && name.trim().eq_ignore_ascii_case("q")
+        {
+            q = value
+                .trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|q| (0.0..=1.0).contains(q))?;
+        }
+    }
+    Some((range, q))
+}
+
+/// The q of the most specific range matching `media` (exact, then `type/*`, then `*/*`).
+fn quality(media: &str, ranges: &[(String, f32)]) -> f32 {
+    let major = media.split('/').next().unwrap_or("");
+    let specificity = |range: &str| {
+        if range == media {
+            Some(3)
+        } else if range.strip_suffix("/*") == Some(major) {
+            Some(2)
+        } else if range == "*/*" {
+            Some(1)
+        } else {
+            None
+        }
+    };
+    ranges
+        .iter()
+        .filter_map(|(r, q)| specificity(r).map(|s| (s, *q)))
+        .max_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)))
+        .map_or(0.0, |(_, q)| q)
+}
+
+/// How the audio travels in the body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyKind {
+    /// The WAV file is the body.
+    Raw,
+    /// `multipart/form-data`, the file in field `audio`.
+    Multipart,
+}
+
+/// Raw audio media types accepted as the body.
+pub const RAW_AUDIO_TYPES: &[&str] = &[
+    "audio/wav",
+    "audio/x-wav",
+    "audio/wave",
+    "application/octet-stream",
+];
+
+/// The body's kind from `Content-Type`.
+///
+/// # Errors
+/// [`ApiError::UnsupportedMediaType`] for a missing or unsupported `Content-Type`.
+pub fn body_kind(headers: &HeaderMap) -> Result<BodyKind, ApiError> {
+    let raw = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    let essence = raw
+        .split(';')
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_ascii_lowercase();
+    if RAW_AUDIO_TYPES.contains(&essence.as_str()) {
+        Ok(BodyKind::Raw)
+    } else if essence == "multipart/form-data" {
+        Ok(BodyKind::Multipart)
+    } else {
+        Err(ApiError::UnsupportedMediaType(format!(
+            "Content-Type {} is not accepted; send the WAV file with Content-Type {} or as \
+             multipart/form-data field `audio`",
+            if raw.is_empty() {
+                "(none)".to_string()
+            } else {
+                format!("{raw:?}")
+            },
+            RAW_AUDIO_TYPES.join(", ")
+        )))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::http::HeaderValue;
+
+    fn accept(value: &str) -> HeaderMap {
+        let mut headers = HeaderMap::new();
+        headers.insert(header::ACCEPT, HeaderValue::from_str(value).unwrap());
+        headers
+    }
+
+    const BOTH: &[Format] = &[Format::Json, Format::Bvh];
+
+    #[test]
+    fn accept_picks_the_highest_quality_and_the_query_wins() {
+        assert_eq!(
+            negotiate(None, &HeaderMap::new(), BOTH).unwrap(),
+            Format::Json
+        );
+        assert_eq!(
+            negotiate(None, &accept("application/x-bvh"), BOTH).unwrap(),
+            Format::Bvh
+        );
+        assert_eq!(
+            negotiate(
+                None,
+                &accept("application/json;q=0.4, application/x-bvh;q=0.9"),
+                BOTH
+            )
+            .unwrap(),
+            Format::Bvh
+        );
+        assert_eq!(negotiate(None, &accept("*/*"), BOTH).unwrap(), Format::Json);
+        assert_eq!(
+            negotiate(
+                None,
+                &accept("application/*;q=0.5, application/json;q=0"),
+                BOTH
+            )
+            .unwrap(),
+            Format::Bvh
+        );
+        assert_eq!(
+            negotiate(Some(Format::Bvh), &accept("application/json"), BOTH).unwrap(),
+            Format::Bvh
+        );
+        assert!(matches!(
+            negotiate(None, &accept("text/html"), BOTH),
+            Err(ApiError::NotAcceptable(_))
+        ));
+    }
+
+    #[test]
+    fn bad_query_values_name_the_parameter_and_its_range() {
+        let cases = [
+            ("fps=0", "fps", "between 1 and 240"),
+            ("fps=abc", "fps", "between 1 and 240"),
+            (
+                "peak_min_distance_s=NaN",
+                "peak_min_distance_s",
+                "between 0.1 and 10",
+            ),
+            ("scale_size=11", "scale_size", "between 0 and 10"),
+            ("seed=-1", "seed", "integer"),
+            ("match_mode=best", "match_mode", "rank, distance"),
+            ("no_repeat=yes", "no_repeat", "true or false"),
+            ("format=xml", "format", "json, bvh"),
+            ("colour=red", "colour", "unknown"),
+            ("fps=30&fps=25", "fps", "more than once"),
+            ("speaker=", "speaker", "non-empty"),
+        ];
+        for (query, name, hint) in cases {
+            let found = match generate_request(Some(query), 600.0) {
+                Err(ApiError::InvalidParameter { name, message }) => Some((name, message)),
+                Err(ApiError::Pipeline(crate::pipeline::PipelineError::InvalidParameter {
+                    name,
+                    message,
+                })) => Some((name.to_string(), message)),
+                _ => None,
+            };
+            match found {
+                Some((n, message)) if n == name => {
+                    assert!(message.contains(hint), "{query}: {message}");
+                }
+                other => panic!("{query}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_full_query_fills_every_setting() {
+        let (request, format) = generate_request(
+            Some(
+                "peak_prominence=2&peak_min_distance_s=0.5&match_mode=distance&speaker=a%20b\
+                 &scale_velocity=2&scale_hand_opening=0&no_repeat=true&fps=60&seed=7&format=bvh",
+            ),
+            100.0,
+        )
+        .unwrap();
+        assert_eq!(format, Some(Format::Bvh));
+        assert_eq!(request.peak_prominence, 2.0);
+        assert_eq!(request.peak_min_distance_s, 0.5);
+        assert_eq!(request.match_mode, MatchMode::Distance);
+        assert_eq!(request.speaker.as_deref(), Some("a b"));
+        assert_eq!(request.scale, [2.0, 1.0, 1.0, 1.0, 0.0]);
+        assert!(request.no_repeat);
+        assert_eq!(request.fps, Some(60.0));
+        assert_eq!(request.seed, Some(7));
+        assert_eq!(request.max_audio_s, 100.0);
+    }
+
+    #[test]
+    fn content_types_are_sorted_into_raw_multipart_or_refused() {
+        let with = |ct: &str| {
+            let mut h = HeaderMap::new();
+            h.insert(header::CONTENT_TYPE, HeaderValue::from_str(ct).unwrap());
+            body_kind(&h)
+        };
+        assert_eq!(with("audio/wav").unwrap(), BodyKind::Raw);
+        assert_eq!(with("Audio/X-WAV; codec=1").unwrap(), BodyKind::Raw);
+        assert_eq!(
+            with("multipart/form-data; boundary=x").unwrap(),
+            BodyKind::Multipart
+        );
+        assert!(with("text/plain").is_err());
+        assert!(body_kind(&HeaderMap::new()).is_err());
+    }
+}

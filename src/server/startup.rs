@@ -1,0 +1,321 @@
+//! Building and running the service: the shared state, the router with its layers, binding the
+//! listener, and graceful shutdown.
+//!
+//! [`app`] builds the whole router from an [`AppState`] so tests can drive it with `oneshot`;
+//! [`Application::build`] binds the listener (port 0 in tests) and [`Application::run_until_stopped`]
+//! serves until [`AppState::begin_shutdown`] is called — on SIGTERM/SIGINT in [`run`]. Shutdown
+//! marks the service not ready, stops accepting connections, lets in-flight requests finish
+//! (each is bounded by its deadline) and returns.
+
+use std::io;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::http::Request;
+use axum::middleware::{from_fn, from_fn_with_state};
+use axum::response::{IntoResponse, Response};
+use metrics_exporter_prometheus::PrometheusHandle;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+use tower::ServiceBuilder;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::compression::CompressionLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::TraceLayer;
+
+use super::configuration::{ServeArgs, Settings};
+use super::error::{self, ApiError};
+use super::pool::{WorkerPool, panic_message};
+use super::routes::ROUTES;
+use super::{auth, telemetry};
+use crate::pipeline::GestureService;
+
+/// What every handler shares: settings, the pool, the engine once loaded, and the shutdown state.
+#[derive(Clone)]
+pub struct AppState {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    settings: Settings,
+    pool: Arc<WorkerPool>,
+    service: OnceLock<Arc<dyn GestureService>>,
+    draining: AtomicBool,
+    shutdown: watch::Sender<bool>,
+    metrics: PrometheusHandle,
+}
+
+impl std::fmt::Debug for AppState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AppState")
+            .field("settings", &self.inner.settings)
+            .field("ready", &self.readiness().is_ok())
+            .finish_non_exhaustive()
+    }
+}
+
+impl AppState {
+    /// State for `settings`, with no engine yet (not ready).
+    pub fn new(settings: Settings) -> Self {
+        let pool = WorkerPool::new(settings.workers, settings.queue);
+        Self {
+            inner: Arc::new(Inner {
+                settings,
+                pool,
+                service: OnceLock::new(),
+                draining: AtomicBool::new(false),
+                shutdown: watch::channel(false).0,
+                metrics: telemetry::metrics_handle(),
+            }),
+        }
+    }
+
+    /// State with the engine already loaded.
+    pub fn with_service(settings: Settings, service: Arc<dyn GestureService>) -> Self {
+        let state = Self::new(settings);
+        state.set_service(service);
+        state
+    }
+
+    /// The settings in force.
+    pub fn settings(&self) -> &Settings {
+        &self.inner.settings
+    }
+
+    /// The worker pool.
+    pub fn pool(&self) -> &Arc<WorkerPool> {
+        &self.inner.pool
+    }
+
+    /// Installs the loaded engine; the service becomes ready. Returns false if one was already
+    /// installed (the first stays).
+    pub fn set_service(&self, service: Arc<dyn GestureService>) -> bool {
+        self.inner.service.set(service).is_ok()
+    }
+
+    /// The engine.
+    ///
+    /// # Errors
+    /// [`ApiError::NotReady`] while it is still loading.
+    pub fn service(&self) -> Result<Arc<dyn GestureService>, ApiError> {
+        self.inner.service.get().cloned().ok_or(ApiError::NotReady(
+            "the gesture database and model are still loading",
+        ))
+    }
+
+    /// Whether `/readyz` passes.
+    ///
+    /// # Errors
+    /// [`ApiError::NotReady`] saying why not.
+    pub fn readiness(&self) -> Result<(), ApiError> {
+        if self.inner.draining.load(Ordering::SeqCst) {
+            return Err(ApiError::NotReady("the service is shutting down"));
+        }
+        self.service().map(|_| ())
+    }
+
+    /// Starts graceful shutdown: readiness fails at once, the listener stops accepting, and
+    /// in-flight requests finish.
+    pub fn begin_shutdown(&self) {
+        self.inner.draining.store(true, Ordering::SeqCst);
+        self.inner.shutdown.send_replace(true);
+    }
+
+    /// Resolves once [`AppState::begin_shutdown`] has been called.
+    pub async fn shutdown_requested(&self) {
+        let mut rx = self.inner.shutdown.subscribe();
+        // An error means the sender is gone, which cannot happen while `self` holds it.
+        let _ = rx.wait_for(|stop| *stop).await;
+    }
+
+    /// The Prometheus text exposition.
+    pub fn render_metrics(&self) -> String {
+        let pool = self.pool();
+        metrics::gauge!("expressgesture_queue_depth").set(pool.queue_depth() as f64);
+        metrics::gauge!("expressgesture_busy_workers").set(pool.busy_workers() as f64);
+        self.inner.metrics.render()
+    }
+}
+
+/// The router with every route of [`ROUTES`] and the layers, outermost first: request id (set,
+/// then copied to the response), trace span, metrics, compression, CORS, the error envelope,
+/// auth, panic catching, and the body limit multipart reads obey.
+pub fn app(state: AppState) -> Router {
+    let mut router = Router::new();
+    for route in ROUTES {
+        router = router.route(route.path, (route.handler)());
+    }
+    let settings = state.settings();
+    let layers = ServiceBuilder::new()
+        .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+        .layer(PropagateRequestIdLayer::x_request_id())
+        .layer(
+            TraceLayer::new_for_http().make_span_with(|request: &Request<_>| {
+                let id = request
+                    .headers()
+                    .get("x-request-id")
+                    .and_then(|v| v.to_str().ok())
+                    .unwrap_or("");
+                tracing::info_span!(
+                    "request",
+                    method = %request.method(),
+                    path = %request.uri().path(),
+                    request_id = %id,
+                )
+            }),
+        )
+        .layer(from_fn(telemetry::track))
+        .layer(CompressionLayer::new())
+        .option_layer(auth::cors_layer(&settings.cors))
+        .layer(from_fn(error::envelope))
+        .layer(from_fn_with_state(state.clone(), auth::require_bearer))
+        .layer(CatchPanicLayer::custom(
+            |panic: Box<dyn std::any::Any + Send>| {
+                ApiError::Internal(format!(
+                    "handler panicked: {}",
+                    panic_message(panic.as_ref())
+                ))
+                .into_response()
+            },
+        ))
+        .layer(DefaultBodyLimit::max(settings.max_body_bytes));
+    router.fallback(not_found).layer(layers).with_state(state)
+}
+
+async fn not_found() -> Response {
+    ApiError::NotFound("no such route; GET /openapi.yaml describes the API".into()).into_response()
+}
+
+/// A bound, not yet serving, service.
+#[derive(Debug)]
+pub struct Application {
+    listener: TcpListener,
+    state: AppState,
+}
+
+impl Application {
+    /// Binds `settings.addr` (port 0 picks a free port).
+    ///
+    /// # Errors
+    /// The bind failure.
+    pub async fn build(state: AppState) -> io::Result<Self> {
+        let listener = TcpListener::bind(state.settings().addr).await?;
+        Ok(Self { listener, state })
+    }
+
+    /// The address actually bound.
+    ///
+    /// # Errors
+    /// When the socket cannot report it.
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.listener.local_addr()
+    }
+
+    /// The shared state (to install the engine or start shutdown).
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// Serves until shutdown is requested and every in-flight request has finished.
+    ///
+    /// # Errors
+    /// An I/O failure of the listener.
+    pub async fn run_until_stopped(self) -> io::Result<()> {
+        let state = self.state.clone();
+        let metrics = state.inner.metrics.clone();
+        // Histograms are buffered until drained; draining them regularly keeps memory flat
+        // between scrapes.
+        let upkeep = tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs(5));
+            loop {
+                tick.tick().await;
+                metrics.run_upkeep();
+            }
+        });
+        let result = axum::serve(self.listener, app(self.state))
+            .with_graceful_shutdown(async move { state.shutdown_requested().await })
+            .await;
+        upkeep.abort();
+        result
+    }
+}
+
+/// Resolves on SIGTERM or SIGINT (Ctrl-C).
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut signal) => {
+                signal.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = terminate => {},
+    }
+}
+
+/// The `serve` subcommand: validates `args`, binds, loads the engine with `load` on a blocking
+/// thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
+/// SIGTERM/SIGINT and returns once in-flight requests have finished.
+///
+/// # Errors
+/// Bad settings, a failed bind, or a failure of `load` (the server then stops).
+pub async fn run<L>(args: ServeArgs, load: L) -> anyhow::Result<()>
+where
+    L: FnOnce() -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
+{
+    let settings = Settings::from_args(&args)?;
+    eprintln!("expressgesture serve: {settings}");
+    let app = Application::build(AppState::new(settings))
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot listen on {}: {e}", args.addr))?;
+    let state = app.state().clone();
+    eprintln!(
+        "expressgesture serve: listening on http://{}",
+        app.local_addr()?
+    );
+    let server = tokio::spawn(app.run_until_stopped());
+    let signals = {
+        let state = state.clone();
+        tokio::spawn(async move {
+            shutdown_signal().await;
+            tracing::info!("shutdown requested: draining in-flight requests");
+            state.begin_shutdown();
+        })
+    };
+    let loaded = tokio::task::spawn_blocking(load)
+        .await
+        .map_err(|e| anyhow::anyhow!("loading the engine panicked: {e}"))
+        .and_then(|r| r);
+    match loaded {
+        Ok(service) => {
+            state.set_service(service);
+            tracing::info!("database and model loaded; ready");
+        }
+        Err(error) => {
+            state.begin_shutdown();
+            let _ = server.await;
+            signals.abort();
+            return Err(error);
+        }
+    }
+    let result = server.await;
+    signals.abort();
+    result.map_err(|e| anyhow::anyhow!("server task failed: {e}"))??;
+    eprintln!("expressgesture serve: stopped");
+    Ok(())
+}
