@@ -27,11 +27,17 @@ pub mod model;
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;
 
+// Stage 7: placed strokes → continuous animation (preparations, retractions, idle sway).
+pub mod synth;
+
 // Output: the Schedule JSON.
 pub mod schedule;
 
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
+
+// Front end: the command line.
+pub mod cli;
 
 // Front end: the HTTP service (axum/tokio) over the pipeline; the only module besides the CLI that
 // knows about networking and async.

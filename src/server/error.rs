@@ -163,7 +163,9 @@ impl ApiError {
             Self::Pipeline(P::Audio(A::SampleRateTooLow { .. })) => {
                 (StatusCode::UNPROCESSABLE_ENTITY, "sample_rate_too_low")
             }
-            Self::Internal(_) | Self::Pipeline(P::Internal(_)) => {
+            // Bytes in a request are never read from a file, so an unreadable file is the
+            // service's own failure.
+            Self::Internal(_) | Self::Pipeline(P::Internal(_) | P::Audio(A::Unreadable(_))) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal_error")
             }
             Self::Overloaded => (StatusCode::SERVICE_UNAVAILABLE, "overloaded"),
@@ -322,6 +324,7 @@ mod tests {
 
     fn every_variant() -> Vec<ApiError> {
         let audio = [
+            AudioError::Unreadable("x".into()),
             AudioError::NotWav("x".into()),
             AudioError::UnsupportedEncoding("x".into()),
             AudioError::Truncated {
