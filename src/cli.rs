@@ -33,6 +33,13 @@ enum Command {
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
     Timing(TimingArgs),
+    /// The HTTP service (`docs/architecture.md` §4); every flag also as `EXPRESSGESTURE_<FLAG>`.
+    Serve(crate::server::ServeArgs),
+    /// Exit 0 iff URL answers 2xx within 2 s (the container's HEALTHCHECK, without curl).
+    Probe {
+        /// The URL to GET (plain http).
+        url: String,
+    },
 }
 
 /// An audio file argument with its decoding limit.
@@ -137,7 +144,37 @@ fn run(command: Command) -> Result<(), Failure> {
     match command {
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
+        Command::Serve(args) => serve(args),
+        Command::Probe { url } if crate::server::probe_blocking(&url) => Ok(()),
+        Command::Probe { url } => Err(Failure::input(anyhow::anyhow!(
+            "{url} did not answer 2xx within 2 s"
+        ))),
     }
+}
+
+fn serve(args: crate::server::ServeArgs) -> Result<(), Failure> {
+    use crate::server::RunError;
+    let runtime = tokio::runtime::Runtime::new().map_err(Failure::internal)?;
+    let (db, model) = (args.db.clone(), args.model.clone());
+    match runtime.block_on(crate::server::run(args, move || load_engine(&db, &model))) {
+        Ok(()) => Ok(()),
+        Err(e @ (RunError::Config(_) | RunError::Bind { .. } | RunError::Load(_))) => {
+            Err(Failure::input(e))
+        }
+        Err(e @ RunError::Serve(_)) => Err(Failure::internal(e)),
+    }
+}
+
+/// The engine `serve` runs, loaded once from the database and model files.
+fn load_engine(
+    db: &Path,
+    model: &Path,
+) -> anyhow::Result<std::sync::Arc<dyn crate::pipeline::GestureService>> {
+    anyhow::bail!(
+        "this build has no pipeline::Engine to load {} and {} with",
+        db.display(),
+        model.display()
+    )
 }
 
 fn pitch(args: &PitchArgs) -> Result<(), Failure> {

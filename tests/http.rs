@@ -4,7 +4,7 @@
 //! metrics, and the drift between `openapi.yaml` and the router.
 //!
 //! The engine is [`TestEngine`]: it decodes with the real `audio::decode` (so bad audio takes the
-//! real error paths), tracks pitch with a small autocorrelation tracker, places slots with the
+//! real error paths), tracks pitch with the real `pitch::PitchTracker`, places slots with the
 //! real `timing::slots`, and builds a real `Schedule` from them. Its other behaviours block,
 //! sleep or panic to exercise admission, deadlines and shutdown. `spawn_app` takes the service
 //! as a parameter: switching these tests to the real engine is one line in `engine()`.
@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use expressgesture::audio::{self, DecodeLimits};
 use expressgesture::pipeline::{GenerateRequest, Generated, GestureService, PipelineError};
-use expressgesture::pitch::PitchTrack;
+use expressgesture::pitch::{PitchSettings, PitchTracker};
 use expressgesture::schedule::{
     AudioInfo, DatabaseInfo, Match, ModelInfo, ParameterValues, Preparation, PreparationFrom,
     SCHEMA, Schedule, ScheduledGesture, Settings as ScheduleSettings, Warning,
@@ -85,47 +85,6 @@ impl TestEngine {
     }
 }
 
-/// A small autocorrelation pitch tracker at 8 kHz (10 ms hop, 30 ms window, 75–500 Hz): enough
-/// to find the pitch contour of synthetic voiced signals and none in silence or white noise.
-fn track_pitch(samples_16k: &[f32]) -> PitchTrack {
-    let x: Vec<f32> = samples_16k.iter().step_by(2).copied().collect();
-    let (rate, hop, window) = (8000.0, 80, 240);
-    let (min_lag, max_lag) = (16, 107);
-    let mut f0 = Vec::new();
-    let mut start = 0;
-    while start + window + max_lag <= x.len() {
-        let frame = &x[start..start + window + max_lag];
-        let energy: f32 = frame[..window].iter().map(|v| v * v).sum();
-        let rms = (energy / window as f32).sqrt();
-        let mut best = (0.0f32, 0usize);
-        if rms > 0.01 {
-            for lag in min_lag..=max_lag {
-                let mut num = 0.0;
-                let mut lagged = 0.0;
-                for i in 0..window {
-                    num += frame[i] * frame[i + lag];
-                    lagged += frame[i + lag] * frame[i + lag];
-                }
-                let r = num / (energy * lagged).sqrt().max(1e-12);
-                if r > best.0 {
-                    best = (r, lag);
-                }
-            }
-        }
-        f0.push(if best.0 > 0.8 {
-            rate / best.1 as f64
-        } else {
-            0.0
-        });
-        start += hop;
-    }
-    PitchTrack {
-        first_frame_s: (window / 2) as f64 / rate,
-        time_step_s: hop as f64 / rate,
-        f0_hz: f0,
-    }
-}
-
 fn values(v: f64) -> ParameterValues {
     ParameterValues::from_array([v; 5], &[true, true, true, true, false])
 }
@@ -153,7 +112,9 @@ impl TestEngine {
             },
         )?;
         let duration_s = clip.duration_s();
-        let track = track_pitch(clip.samples());
+        let track = PitchTracker::new(clip.sample_rate_hz(), PitchSettings::default())
+            .map_err(|e| PipelineError::Internal(e.to_string()))?
+            .track(clip.samples());
         let settings = PeakSettings {
             prominence_hz: request.peak_prominence,
             min_distance_s: request.peak_min_distance_s,

@@ -19,4 +19,4 @@ pub mod telemetry;
 
 pub use configuration::{ServeArgs, Settings};
 pub use probe::{probe, probe_blocking};
-pub use startup::{AppState, Application, app, run};
+pub use startup::{AppState, Application, RunError, app, run};

@@ -268,13 +268,37 @@ pub async fn shutdown_signal() {
     }
 }
 
+/// Why [`run`] stopped with an error; the command line maps the first three to "the user's
+/// input is at fault" and the last to an internal failure.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A flag that cannot be used.
+    #[error(transparent)]
+    Config(#[from] super::configuration::ConfigError),
+    /// The address cannot be bound (in use, not local, no permission).
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        /// The address asked for.
+        addr: SocketAddr,
+        /// Why not.
+        source: io::Error,
+    },
+    /// The engine (database, model) could not be loaded.
+    #[error("{0:#}")]
+    Load(anyhow::Error),
+    /// The server failed while running.
+    #[error("server failure: {0}")]
+    Serve(String),
+}
+
 /// The `serve` subcommand: validates `args`, binds, loads the engine with `load` on a blocking
 /// thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
 /// SIGTERM/SIGINT and returns once in-flight requests have finished.
 ///
 /// # Errors
-/// Bad settings, a failed bind, or a failure of `load` (the server then stops).
-pub async fn run<L>(args: ServeArgs, load: L) -> anyhow::Result<()>
+/// [`RunError`]: bad settings, a failed bind, a failure of `load` (the server then stops), or a
+/// failure while serving.
+pub async fn run<L>(args: ServeArgs, load: L) -> Result<(), RunError>
 where
     L: FnOnce() -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
 {
@@ -282,12 +306,14 @@ where
     eprintln!("expressgesture serve: {settings}");
     let app = Application::build(AppState::new(settings))
         .await
-        .map_err(|e| anyhow::anyhow!("cannot listen on {}: {e}", args.addr))?;
+        .map_err(|source| RunError::Bind {
+            addr: args.addr,
+            source,
+        })?;
     let state = app.state().clone();
-    eprintln!(
-        "expressgesture serve: listening on http://{}",
-        app.local_addr()?
-    );
+    if let Ok(addr) = app.local_addr() {
+        eprintln!("expressgesture serve: listening on http://{addr}");
+    }
     let server = tokio::spawn(app.run_until_stopped());
     let signals = {
         let state = state.clone();
@@ -297,25 +323,27 @@ where
             state.begin_shutdown();
         })
     };
-    let loaded = tokio::task::spawn_blocking(load)
-        .await
-        .map_err(|e| anyhow::anyhow!("loading the engine panicked: {e}"))
-        .and_then(|r| r);
-    match loaded {
-        Ok(service) => {
-            state.set_service(service);
-            tracing::info!("database and model loaded; ready");
-        }
-        Err(error) => {
-            state.begin_shutdown();
-            let _ = server.await;
-            signals.abort();
-            return Err(error);
-        }
+    let loaded = match tokio::task::spawn_blocking(load).await {
+        Ok(result) => result.map_err(RunError::Load),
+        Err(join) => Err(RunError::Load(anyhow::anyhow!(
+            "loading the engine panicked: {join}"
+        ))),
+    };
+    if let Err(error) = loaded.map(|service| state.set_service(service)) {
+        state.begin_shutdown();
+        let _ = server.await;
+        signals.abort();
+        return Err(error);
     }
+    tracing::info!("database and model loaded; ready");
     let result = server.await;
     signals.abort();
-    result.map_err(|e| anyhow::anyhow!("server task failed: {e}"))??;
-    eprintln!("expressgesture serve: stopped");
-    Ok(())
+    match result {
+        Ok(Ok(())) => {
+            eprintln!("expressgesture serve: stopped");
+            Ok(())
+        }
+        Ok(Err(io)) => Err(RunError::Serve(io.to_string())),
+        Err(join) => Err(RunError::Serve(join.to_string())),
+    }
 }
