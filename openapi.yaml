@@ -232,7 +232,7 @@ paths:
             X-Request-Id: {$ref: '#/components/headers/RequestId'}
           content:
             application/yaml:
-              schema: {type: string}
+              schema: {type: object, description: An OpenAPI 3.1 document.}
 components:
   securitySchemes:
     bearerAuth:
@@ -245,16 +245,19 @@ components:
       in: query
       description: Minimum pitch-peak prominence, Hz (default 0.5).
       schema: {type: number, minimum: 0}
+      example: 0.5
     PeakMinDistance:
       name: peak_min_distance_s
       in: query
       description: Peaks this close (s) to a taller one are dropped (default 1.1).
       schema: {type: number, minimum: 0.1, maximum: 10}
+      example: 1.1
     MatchMode:
       name: match_mode
       in: query
       description: Weighted ranks (default) or weighted distances of normalised values.
       schema: {type: string, enum: [rank, distance]}
+      example: rank
     Speaker:
       name: speaker
       in: query
@@ -265,50 +268,61 @@ components:
       in: query
       description: Multiplier of the predicted velocity before search (default 1).
       schema: {type: number, minimum: 0, maximum: 10}
+      example: 1
     ScaleAcceleration:
       name: scale_acceleration
       in: query
       description: Multiplier of the predicted acceleration before search (default 1).
       schema: {type: number, minimum: 0, maximum: 10}
+      example: 1
     ScaleSize:
       name: scale_size
       in: query
       description: Multiplier of the predicted size before search (default 1).
       schema: {type: number, minimum: 0, maximum: 10}
+      example: 1
     ScaleSwivel:
       name: scale_swivel
       in: query
       description: Multiplier of the predicted swivel before search (default 1).
       schema: {type: number, minimum: 0, maximum: 10}
+      example: 1
     ScaleHandOpening:
       name: scale_hand_opening
       in: query
       description: Multiplier of the predicted hand opening before search (default 1).
       schema: {type: number, minimum: 0, maximum: 10}
+      example: 1
     NoRepeat:
       name: no_repeat
       in: query
       description: Never reuse a stroke within the request (default false).
       schema: {type: boolean}
+      example: false
     Fps:
       name: fps
       in: query
       description: Frame rate of the animation (default the database's).
       schema: {type: number, minimum: 1, maximum: 240}
+      example: 30
     Seed:
       name: seed
       in: query
       description: Seeded alternative takes; without it the deterministic best choice.
       schema: {type: integer, minimum: 0, maximum: 18446744073709551615}
+      example: 42
     Format:
       name: format
       in: query
       description: Output format; wins over `Accept`.
       schema: {type: string, enum: [json, bvh]}
+      example: json
     RequestId:
       name: X-Request-Id
       in: header
-      description: Echoed in the response's `X-Request-Id` (a UUID is generated without it).
+      description: |
+        Echoed in the response's `X-Request-Id` when it is 1–128 printable ASCII characters
+        without spaces; otherwise (or without it) a UUID is generated.
       schema: {type: string}
   headers:
     RequestId:

@@ -1147,6 +1147,20 @@ async fn request_ids_are_echoed_or_generated_on_every_response() {
     assert_eq!(echoed.headers()["x-request-id"], "client-chosen-42");
     let body: Value = echoed.json().await.unwrap();
     assert_eq!(body["error"]["request_id"], "client-chosen-42");
+    for unusable in ["", "has space", &"x".repeat(129)] {
+        let replaced = app
+            .client
+            .get(app.url("/healthz"))
+            .header("x-request-id", unusable)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(
+            replaced.headers()["x-request-id"].len(),
+            36,
+            "{unusable:?} replaced by a UUID"
+        );
+    }
     let a = app.get("/healthz").await;
     let b = app.get("/healthz").await;
     let (a, b) = (&a.headers()["x-request-id"], &b.headers()["x-request-id"]);

@@ -141,8 +141,8 @@ impl AppState {
     }
 }
 
-/// The router with every route of [`ROUTES`] and the layers, outermost first: request id (set,
-/// then copied to the response), trace span, metrics, compression, CORS, the error envelope,
+/// The router with every route of [`ROUTES`] and the layers, outermost first: request id (a
+/// usable client id kept, else a UUID; copied to the response), trace span, metrics, compression, CORS, the error envelope,
 /// auth, panic catching, and the body limit multipart reads obey.
 pub fn app(state: AppState) -> Router {
     let mut router = Router::new();
@@ -151,6 +151,7 @@ pub fn app(state: AppState) -> Router {
     }
     let settings = state.settings();
     let layers = ServiceBuilder::new()
+        .layer(from_fn(telemetry::sanitize_request_id))
         .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
         .layer(PropagateRequestIdLayer::x_request_id())
         .layer(

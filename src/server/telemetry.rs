@@ -47,6 +47,25 @@ pub fn metrics_handle() -> PrometheusHandle {
         .clone()
 }
 
+/// Longest client-chosen request id that is echoed.
+pub const MAX_REQUEST_ID_LEN: usize = 128;
+
+/// Middleware (outermost): drops a client `X-Request-Id` that is empty, longer than
+/// [`MAX_REQUEST_ID_LEN`] or not printable ASCII without spaces, so that a UUID is generated
+/// instead and log lines stay greppable.
+pub async fn sanitize_request_id(mut request: Request, next: Next) -> Response {
+    let usable = request.headers().get("x-request-id").is_none_or(|v| {
+        let bytes = v.as_bytes();
+        !bytes.is_empty()
+            && bytes.len() <= MAX_REQUEST_ID_LEN
+            && bytes.iter().all(|b| (0x21..=0x7e).contains(b))
+    });
+    if !usable {
+        request.headers_mut().remove("x-request-id");
+    }
+    next.run(request).await
+}
+
 /// Middleware: stamps the arrival time and records `http_requests_total` and
 /// `http_request_duration_seconds` by method, route template and status.
 pub async fn track(mut request: Request, next: Next) -> Response {

@@ -1,0 +1,30 @@
+# ExpressGesture HTTP service.
+#
+#   docker build -t expressgesture .
+#   docker run -p 8080:8080 expressgesture
+#
+# Build stage: the release binary, stripped (symbols are not needed at run time and are most of
+# its size).
+FROM rust:1.95-slim-bookworm AS build
+WORKDIR /src
+COPY . .
+RUN cargo build --release --locked --bin expressgesture \
+ && strip target/release/expressgesture
+
+# Runtime stage: Debian slim, the binary, the default database and model, a non-root user.
+# No RUN steps here, so the image holds nothing but what is copied in.
+FROM debian:bookworm-slim
+COPY --from=build /src/target/release/expressgesture /usr/local/bin/expressgesture
+WORKDIR /srv/expressgesture
+# The defaults `--db db/default.egdb` and `--model models/prior.json` are relative to WORKDIR.
+COPY db/ ./db/
+COPY models/ ./models/
+# A numeric uid needs no passwd entry and cannot be mistaken for root by any runtime.
+USER 10001:10001
+ENV EXPRESSGESTURE_ADDR=0.0.0.0:8080
+EXPOSE 8080
+HEALTHCHECK --interval=10s --timeout=3s --start-period=10s --retries=3 \
+  CMD ["expressgesture", "probe", "http://127.0.0.1:8080/readyz"]
+# Exec form: the service itself receives SIGTERM and drains gracefully.
+ENTRYPOINT ["expressgesture"]
+CMD ["serve"]
