@@ -7,7 +7,7 @@ wrk.body = file:read("*all")
 file:close()
 wrk.headers["Content-Type"] = "audio/wav"
 
-local statuses = {}
+statuses = {}
 local threads = {}
 
 function setup(thread)
