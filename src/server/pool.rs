@@ -129,11 +129,12 @@ impl Admission {
             .map_err(|_| ApiError::Internal("worker pool closed".into()))?;
         let span = tracing::Span::current();
         let handle = tokio::task::spawn_blocking(move || {
-            let _admission = self;
+            // Both places are held until the job returns, whether or not anyone still waits.
+            let admission = self;
             let _worker = worker;
-            _admission.pool.busy.fetch_add(1, Ordering::SeqCst);
-            _admission.pool.publish();
-            let _busy = Busy(Arc::clone(&_admission.pool));
+            admission.pool.busy.fetch_add(1, Ordering::SeqCst);
+            admission.pool.publish();
+            let _busy = Busy(Arc::clone(&admission.pool));
             // Caught here rather than by the JoinHandle so that the message reaches the log
             // inside the request's span.
             span.in_scope(|| std::panic::catch_unwind(AssertUnwindSafe(job)))
