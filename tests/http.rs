@@ -885,6 +885,20 @@ async fn beyond_workers_plus_queue_the_answer_is_an_immediate_503_and_the_rest_c
         error_code(refused).await,
         (StatusCode::SERVICE_UNAVAILABLE, "overloaded".into())
     );
+    // Admission comes before the body: a body that never arrives is refused just as fast.
+    let endless = futures_util::stream::pending::<Result<Vec<u8>, std::io::Error>>();
+    let refused = tokio::time::timeout(
+        Duration::from_secs(2),
+        app.client
+            .post(app.url("/v1/gestures"))
+            .header("content-type", "audio/wav")
+            .body(reqwest::Body::wrap_stream(endless))
+            .send(),
+    )
+    .await
+    .expect("503 without waiting for the body")
+    .unwrap();
+    assert_eq!(refused.status(), StatusCode::SERVICE_UNAVAILABLE);
     // Health stays green while saturated.
     assert_eq!(app.get("/healthz").await.status(), StatusCode::OK);
     gate.open();
@@ -920,6 +934,20 @@ async fn the_deadline_counts_queue_time_and_gives_504() {
             (StatusCode::GATEWAY_TIMEOUT, "deadline_exceeded".into())
         );
     }
+    // The upload counts too: a body that never finishes ends at the deadline.
+    let endless = futures_util::stream::pending::<Result<Vec<u8>, std::io::Error>>();
+    let slow = tokio::time::timeout(
+        Duration::from_secs(5),
+        app.client
+            .post(app.url("/v1/gestures"))
+            .header("content-type", "audio/wav")
+            .body(reqwest::Body::wrap_stream(endless))
+            .send(),
+    )
+    .await
+    .expect("504 at the deadline")
+    .unwrap();
+    assert_eq!(slow.status(), StatusCode::GATEWAY_TIMEOUT);
 }
 
 #[tokio::test]
