@@ -4,17 +4,20 @@
 #   docker run -p 8080:8080 expressgesture
 #
 # Build stage: the release binary, stripped (symbols are not needed at run time and are most of
-# its size).
+# its size). `target/` lives in a build cache (BuildKit, buildah), so a rebuild after a source
+# change recompiles only what changed; the binary is copied out of the cache in the same step.
 FROM rust:1.95-slim-bookworm AS build
 WORKDIR /src
 COPY . .
-RUN cargo build --release --locked --bin expressgesture \
- && strip target/release/expressgesture
+RUN --mount=type=cache,target=/src/target \
+    cargo build --release --locked --bin expressgesture \
+ && strip target/release/expressgesture \
+ && cp target/release/expressgesture /usr/local/bin/expressgesture
 
 # Runtime stage: Debian slim, the binary, the default database and model, a non-root user.
 # No RUN steps here, so the image holds nothing but what is copied in.
 FROM debian:bookworm-slim
-COPY --from=build /src/target/release/expressgesture /usr/local/bin/expressgesture
+COPY --from=build /usr/local/bin/expressgesture /usr/local/bin/expressgesture
 WORKDIR /srv/expressgesture
 # The defaults `--db db/default.egdb` and `--model models/prior.json` are relative to WORKDIR.
 COPY db/ ./db/
