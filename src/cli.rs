@@ -13,7 +13,11 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::matching::MatchMode;
+use crate::motion;
+use crate::pipeline::{Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
+use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
 
 /// Speech audio in, co-speech gesture animation out.
@@ -29,10 +33,19 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole pipeline offline: speech in, BVH animation (and optionally the Schedule JSON) out.
+    Generate(GenerateArgs),
+    /// Train a speech→parameter model on paired speech + motion (ridge, CV grouped by recording).
+    Train(TrainArgs),
     /// Pitch contour (Praat To Pitch (ac), default settings) as CSV `time,f0` (0 = unvoiced).
     Pitch(PitchArgs),
     /// Gesture timing: pitch peaks and the slots placed at them, as JSON.
     Timing(TimingArgs),
+    /// Strokes found automatically in a BVH or a wrist-position CSV, as CSV `start_s,end_s,hand`.
+    Segment(SegmentArgs),
+    /// The gesture database: build one from motion capture, inspect it, verify it.
+    #[command(subcommand)]
+    Db(DbCommand),
     /// The HTTP service (`docs/architecture.md` §4); every flag also as `EXPRESSGESTURE_<FLAG>`.
     Serve(crate::server::ServeArgs),
     /// Exit 0 iff URL answers 2xx within 2 s (the container's HEALTHCHECK, without curl).
@@ -40,6 +53,70 @@ enum Command {
         /// The URL to GET (plain http).
         url: String,
     },
+}
+
+#[derive(Debug, Subcommand)]
+enum DbCommand {
+    /// BVH files or folders + stroke intervals → a table file (*.egdb).
+    Build(DbBuildArgs),
+    /// Counts, skeleton, fps, parameter statistics, sources and licences.
+    Inspect(DbInspectArgs),
+    /// Full integrity check (every checksum); exit 2 naming the failure.
+    Verify(DbVerifyArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("stroke_source").required(true).args(["strokes", "auto_strokes"])))]
+struct DbBuildArgs {
+    /// BVH files, or folders searched recursively for *.bvh; one skeleton for all.
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Stroke intervals: an annotation CSV `file,start_s,end_s[,hand,speaker,label]` (`file`
+    /// relative to the CSV's folder), an ELAN .eaf (with --eaf-tier), or for a single BVH the
+    /// output of `segment`.
+    #[arg(long, value_name = "FILE")]
+    strokes: Option<PathBuf>,
+    /// Find strokes automatically in every input: the `segment` detector cut down to single
+    /// movements (one swing or beat per stroke, `AutoStrokeSettings::single_movements`).
+    #[arg(long)]
+    auto_strokes: bool,
+    /// The ELAN tier holding the strokes (for an .eaf --strokes file).
+    #[arg(long, value_name = "NAME")]
+    eaf_tier: Option<String>,
+    /// Speaker name for strokes whose annotation names none.
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    speaker: String,
+    /// JSON joint-name map overriding the default joint names, unit and up axis.
+    #[arg(long, value_name = "FILE")]
+    joint_map: Option<PathBuf>,
+    /// Licence text recorded for every source (default: the first line of a LICENSE* file
+    /// next to each source, or up to three folders above it).
+    #[arg(long, value_name = "TEXT")]
+    license: Option<String>,
+    /// Context stored before and after each stroke's motion, in seconds.
+    #[arg(long, default_value_t = 0.2)]
+    context_s: f64,
+    /// The table file to write (atomically).
+    #[arg(short, long, value_name = "OUT.egdb")]
+    output: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct DbInspectArgs {
+    /// The table file.
+    file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+    /// List every gesture (id, source, frames, hand, speaker, raw and normalised parameters).
+    #[arg(long)]
+    gestures: bool,
+}
+
+#[derive(Debug, Args)]
+struct DbVerifyArgs {
+    /// The table file.
+    file: PathBuf,
 }
 
 /// An audio file argument with its decoding limit.
@@ -98,6 +175,215 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
+/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters).
+#[derive(Debug, Args)]
+pub struct TuningArgs {
+    #[command(flatten)]
+    peaks: PeakArgs,
+    /// How strokes are scored: weighted ranks (the paper's) or weighted distances.
+    #[arg(long, value_enum, default_value_t = MatchModeArg::Rank)]
+    match_mode: MatchModeArg,
+    /// Only strokes of this speaker of the database.
+    #[arg(long)]
+    speaker: Option<String>,
+    /// Multiplier of the predicted velocity before the search (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_velocity: f64,
+    /// Multiplier of the predicted acceleration (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_acceleration: f64,
+    /// Multiplier of the predicted size (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_size: f64,
+    /// Multiplier of the predicted arm swivel (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_swivel: f64,
+    /// Multiplier of the predicted hand opening (0–10).
+    #[arg(long, default_value_t = 1.0)]
+    scale_hand_opening: f64,
+    /// Never use a stroke twice in one animation.
+    #[arg(long)]
+    no_repeat: bool,
+    /// Frame rate of the animation (1–240); the database's by default.
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Seed for an alternative take (a seeded choice among feasible candidates).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+/// `--match-mode` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum MatchModeArg {
+    Rank,
+    Distance,
+}
+
+impl TuningArgs {
+    /// The request these flags describe, validated.
+    ///
+    /// # Errors
+    /// A setting out of range, as an input failure naming the flag.
+    pub fn request(&self, max_audio_s: f64) -> Result<GenerateRequest, Failure> {
+        let request = GenerateRequest {
+            peak_prominence: self.peaks.peak_prominence,
+            peak_min_distance_s: self.peaks.peak_min_distance_s,
+            match_mode: match self.match_mode {
+                MatchModeArg::Rank => MatchMode::Rank,
+                MatchModeArg::Distance => MatchMode::Distance,
+            },
+            speaker: self.speaker.clone(),
+            scale: [
+                self.scale_velocity,
+                self.scale_acceleration,
+                self.scale_size,
+                self.scale_swivel,
+                self.scale_hand_opening,
+            ],
+            no_repeat: self.no_repeat,
+            fps: self.fps,
+            seed: self.seed,
+            max_audio_s,
+        };
+        request.validate().map_err(|e| match e {
+            PipelineError::InvalidParameter { name, message } => {
+                Failure::Input(anyhow::anyhow!("--{}: {message}", name.replace('_', "-")))
+            }
+            other => Failure::input(other),
+        })?;
+        Ok(request)
+    }
+}
+
+#[derive(Debug, Args)]
+struct GenerateArgs {
+    #[command(flatten)]
+    input: AudioInput,
+    /// Write the BVH here (atomically) instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Also write the Schedule JSON here.
+    #[arg(long)]
+    schedule: Option<PathBuf>,
+    /// The gesture database.
+    #[arg(long, default_value = "db/default.egdb")]
+    db: PathBuf,
+    /// The speech→parameter model.
+    #[arg(long, default_value = "models/prior.json")]
+    model: PathBuf,
+    #[command(flatten)]
+    tuning: TuningArgs,
+}
+
+fn generate(args: &GenerateArgs) -> Result<(), Failure> {
+    let request = args.tuning.request(args.input.max_audio_s)?;
+    let engine = Engine::load(&args.db, &args.model).map_err(Failure::input)?;
+    tracing::info!(
+        model = engine.model().description.as_str(),
+        kind = ?engine.model().kind,
+        "model {}",
+        args.model.display()
+    );
+    let clip = load_clip(&args.input.audio, args.input.max_audio_s)?;
+    let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
+        PipelineError::Internal(message) => Failure::Internal(anyhow::anyhow!(message)),
+        other => Failure::input(other),
+    })?;
+    for warning in &schedule.warnings {
+        tracing::warn!(code = warning.code, "{}", warning.message);
+    }
+    tracing::info!(
+        gestures = schedule.gestures.len(),
+        frames = motion.frames(),
+        fps = schedule.fps,
+        model_kind = schedule.model.kind.as_str(),
+        "generated"
+    );
+    let bvh = crate::motion::bvh::write(&motion).map_err(Failure::internal)?;
+    if let Some(path) = &args.schedule {
+        write_json(Some(path), &schedule)?;
+    }
+    write_output(args.output.as_deref(), bvh.as_bytes())
+}
+
+#[derive(Debug, Args)]
+struct SegmentArgs {
+    /// A BVH file, or a CSV of wrist positions with the header `time,lx,ly,lz,rx,ry,rz` (time in
+    /// seconds at uniform steps; positions in any unit, pelvis-relative, Y up).
+    input: PathBuf,
+    /// Write the CSV here (atomically) instead of stdout.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// CSV `audio,bvh,strokes`, one time-aligned recording per row (paths relative to it;
+    /// `strokes` an annotation CSV or `auto`).
+    #[arg(long)]
+    pairs: PathBuf,
+    /// Write the model file here (atomically).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Feature set: eGeMAPSv02 (`egemaps`, 88) or GeMAPSv01b (`gemaps`, 62).
+    #[arg(long, default_value = "egemaps")]
+    set: String,
+    /// Cross-validation folds, grouped by recording (at least 2).
+    #[arg(long, default_value_t = 5)]
+    folds: usize,
+    /// A JSON joint-name map for skeletons the defaults do not recognise.
+    #[arg(long)]
+    joint_map: Option<PathBuf>,
+}
+
+fn train(args: &TrainArgs) -> Result<(), Failure> {
+    let set: crate::gemaps::FeatureSet = args.set.parse().map_err(Failure::input)?;
+    let joint_map = match &args.joint_map {
+        None => motion::JointMap::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))
+                .map_err(Failure::Input)?;
+            motion::JointMap::from_json(&text)
+                .with_context(|| path.display().to_string())
+                .map_err(Failure::Input)?
+        }
+    };
+    let recordings = crate::training::read_manifest(&args.pairs).map_err(Failure::input)?;
+    let bar = indicatif::ProgressBar::new(recordings.len() as u64).with_message("recordings");
+    let extractor = crate::gemaps::Extractor::new(set);
+    let data = crate::training::training_set(&recordings, &extractor, &joint_map, &|| bar.inc(1))
+        .map_err(Failure::input)?;
+    bar.finish_and_clear();
+    let model = crate::model::train(
+        &data,
+        args.folds,
+        set.opensmile_name(),
+        set.names(),
+        &args.pairs.display().to_string(),
+    )
+    .map_err(Failure::input)?;
+    write_output(Some(&args.output), &model.to_json())?;
+    let Some(training) = &model.training else {
+        return Err(Failure::internal(anyhow::anyhow!(
+            "a trained model has a report"
+        )));
+    };
+    let mut report = format!(
+        "trained on {} strokes of {} recordings, {}-fold CV grouped by recording\n\
+         parameter,lambda,r2,pearson_r,baseline_r2,baseline_pearson_r\n",
+        training.strokes, training.recordings, training.folds
+    );
+    for s in &training.scores {
+        let _ = writeln!(
+            report,
+            "{},{},{:.4},{:.4},{:.4},{:.4}",
+            s.parameter, s.lambda, s.r2, s.pearson_r, s.baseline_r2, s.baseline_pearson_r
+        );
+    }
+    write_output(None, report.as_bytes())
+}
+
 /// How a command failed; decides the exit code.
 #[derive(Debug)]
 pub enum Failure {
@@ -142,8 +428,14 @@ pub fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Failure> {
     match command {
+        Command::Generate(args) => generate(&args),
+        Command::Train(args) => train(&args),
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
+        Command::Segment(args) => segment(&args),
+        Command::Db(DbCommand::Build(args)) => db_build(&args),
+        Command::Db(DbCommand::Inspect(args)) => db_inspect(&args),
+        Command::Db(DbCommand::Verify(args)) => db_verify(&args),
         Command::Serve(args) => serve(args),
         Command::Probe { url } if crate::server::probe_blocking(&url) => Ok(()),
         Command::Probe { url } => Err(Failure::input(anyhow::anyhow!(
@@ -170,11 +462,7 @@ fn load_engine(
     db: &Path,
     model: &Path,
 ) -> anyhow::Result<std::sync::Arc<dyn crate::pipeline::GestureService>> {
-    anyhow::bail!(
-        "this build has no pipeline::Engine to load {} and {} with",
-        db.display(),
-        model.display()
-    )
+    Ok(std::sync::Arc::new(Engine::load(db, model)?))
 }
 
 fn pitch(args: &PitchArgs) -> Result<(), Failure> {
@@ -199,6 +487,40 @@ fn timing(args: &TimingArgs) -> Result<(), Failure> {
         "gesture timing"
     );
     write_json(args.output.as_deref(), &timing)
+}
+
+fn segment(args: &SegmentArgs) -> Result<(), Failure> {
+    let path = &args.input;
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(Failure::Input)?;
+    let track = wrist_track(&bytes)
+        .with_context(|| format!("{}", path.display()))
+        .map_err(Failure::Input)?;
+    let strokes = segment::auto_strokes(&track, &AutoStrokeSettings::default());
+    tracing::info!(path = %path.display(), strokes = strokes.len(), "segmented");
+    write_output(
+        args.output.as_deref(),
+        segment::write_strokes_csv(&strokes).as_bytes(),
+    )
+}
+
+/// The wrists of a BVH (sniffed by its `HIERARCHY` keyword) through forward kinematics in the
+/// body frame, as `db build` computes them; otherwise a wrist-position CSV.
+fn wrist_track(bytes: &[u8]) -> anyhow::Result<segment::WristTrack> {
+    let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64)]);
+    if !head
+        .trim_start_matches('\u{feff}')
+        .trim_start()
+        .starts_with("HIERARCHY")
+    {
+        return segment::parse_wrist_csv(bytes)
+            .context("not a BVH (no HIERARCHY at the start), so read as a wrist CSV");
+    }
+    let motion = motion::layout::to_output_layout(&motion::bvh::parse(bytes)?)?;
+    let roles = motion::JointMap::default().resolve(motion.skeleton())?;
+    let space = motion::BodySpace::resolve(&motion, None, None)?;
+    Ok(motion::wrist_track(&motion, &roles, &space))
 }
 
 /// The pitch contour of a clip with Praat's default settings.
@@ -227,6 +549,209 @@ pub fn load_clip(path: &Path, max_audio_s: f64) -> Result<Clip, Failure> {
         "decoded audio"
     );
     Ok(clip)
+}
+
+fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
+    use crate::db::ingest::{self, BuildSettings};
+    if !(args.context_s.is_finite() && (0.0..=5.0).contains(&args.context_s)) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--context-s: expected 0 to 5 seconds, found {}",
+            args.context_s
+        )));
+    }
+    let joint_map = match &args.joint_map {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))
+                .map_err(Failure::Input)?;
+            crate::motion::JointMap::from_json(&text)
+                .with_context(|| p.display().to_string())
+                .map_err(Failure::Input)?
+        }
+        None => crate::motion::JointMap::default(),
+    };
+    let files = ingest::collect_inputs(&args.inputs).map_err(Failure::input)?;
+    let bar = indicatif::ProgressBar::new(files.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} BVH files {msg}")
+            .map_err(Failure::internal)?,
+    );
+    let sources = ingest::load_sources(&files, &joint_map, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let sources = sources.map_err(Failure::input)?;
+    let (strokes, origin) = match (&args.strokes, args.auto_strokes) {
+        (Some(path), _) => {
+            let eaf = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("eaf"));
+            let annotations = if eaf {
+                let tier = args.eaf_tier.as_deref().ok_or_else(|| {
+                    Failure::input(anyhow::anyhow!(
+                        "{} is an ELAN file: name the tier with --eaf-tier NAME",
+                        path.display()
+                    ))
+                })?;
+                crate::segment::read_eaf(path, tier)
+            } else {
+                crate::segment::read_annotation_csv(path)
+            }
+            .map_err(Failure::input)?;
+            let strokes =
+                ingest::strokes_from_annotations(&sources, &annotations).map_err(Failure::input)?;
+            (
+                strokes,
+                serde_json::json!({"strokes": path.display().to_string(), "eaf_tier": args.eaf_tier}),
+            )
+        }
+        (None, _) => {
+            // A database wants one speed peak per stroke; the segmenter's defaults keep a
+            // wave's repeated swings together, as annotators mark stroke phases.
+            let settings = crate::segment::AutoStrokeSettings::single_movements();
+            (
+                ingest::auto_strokes(&sources, &settings),
+                serde_json::json!({"strokes": "auto (segment::auto_strokes, AutoStrokeSettings::single_movements())"}),
+            )
+        }
+    };
+    let settings = BuildSettings {
+        speaker: args.speaker.clone(),
+        license: args.license.clone(),
+        context_s: args.context_s,
+        info: serde_json::json!({
+            "stroke_source": origin,
+            "joint_map": joint_map,
+            "speaker": args.speaker,
+        }),
+    };
+    let (bytes, report) = ingest::build(&sources, &strokes, &settings).map_err(Failure::input)?;
+    for why in &report.skipped {
+        tracing::warn!("stroke skipped: {why}");
+    }
+    write_output(Some(&args.output), &bytes)?;
+    eprintln!(
+        "wrote {}: {} gestures from {} BVH files ({} intervals skipped)",
+        args.output.display(),
+        report.strokes,
+        sources.len(),
+        report.skipped.len()
+    );
+    Ok(())
+}
+
+fn open_db(path: &Path) -> Result<crate::db::GestureDb<memmap2::Mmap>, Failure> {
+    crate::db::open_mmap(path)
+        .with_context(|| path.display().to_string())
+        .map_err(Failure::Input)
+}
+
+fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
+    let db = open_db(&args.file)?;
+    let gestures = if args.gestures {
+        (0..db.len())
+            .map(|i| db.gesture(i))
+            .collect::<Result<Vec<_>, _>>()
+            .with_context(|| args.file.display().to_string())
+            .map_err(Failure::Input)?
+    } else {
+        Vec::new()
+    };
+    let summary = db.summary();
+    if args.json {
+        #[derive(Serialize)]
+        struct Inspect<'a> {
+            id: String,
+            #[serde(flatten)]
+            summary: &'a crate::db::Summary,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            gestures: Option<&'a [crate::db::GestureEntry]>,
+        }
+        let value = Inspect {
+            id: db.content_id(),
+            summary: &summary,
+            gestures: args.gestures.then_some(gestures.as_slice()),
+        };
+        return write_json(None, &value);
+    }
+    let mut out = String::new();
+    let _ = writeln!(out, "{}", args.file.display());
+    let _ = writeln!(out, "  id          {}", db.content_id());
+    let _ = writeln!(out, "  format      version {}", summary.format_version);
+    let _ = writeln!(
+        out,
+        "  gestures    {} ({} left, {} right), {} motion frames stored",
+        summary.gesture_count,
+        summary.hands[0].gestures,
+        summary.hands[1].gestures,
+        summary.motion_frames
+    );
+    let _ = writeln!(
+        out,
+        "  duration    {:.3} / {:.3} / {:.3} s (min / median / max)",
+        summary.duration_s[0], summary.duration_s[1], summary.duration_s[2]
+    );
+    let _ = writeln!(
+        out,
+        "  skeleton    {} joints, {} end sites, root {}, unit {:?}",
+        summary.joints.len(),
+        summary.end_sites,
+        summary.joints.first().map_or("", String::as_str),
+        summary.unit
+    );
+    let _ = writeln!(out, "  fps         {}", summary.fps);
+    let _ = writeln!(out, "  v_max       {:.3} m/s", summary.v_max_m_s);
+    let _ = writeln!(out, "  parameters  (min / p01 / median / p99 / max, mean)");
+    for p in &summary.parameter_stats {
+        let f = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
+        if p.known {
+            let _ = writeln!(
+                out,
+                "    {:<13} {} / {} / {} / {} / {}, mean {} {}",
+                p.name,
+                f(p.min),
+                f(p.p01),
+                f(p.median),
+                f(p.p99),
+                f(p.max),
+                f(p.mean),
+                p.unit
+            );
+        } else {
+            let _ = writeln!(out, "    {:<13} unknown (no values)", p.name);
+        }
+    }
+    for s in &summary.speakers {
+        let _ = writeln!(out, "  speaker     {} ({} gestures)", s.name, s.gestures);
+    }
+    let _ = writeln!(out, "  license     {}", summary.license);
+    let _ = writeln!(out, "  sources     {}", summary.sources.len());
+    for s in &summary.sources {
+        let _ = writeln!(
+            out,
+            "    {} ({} frames, {} gestures; {})",
+            s.path, s.frames, s.gestures, s.license
+        );
+    }
+    for g in &gestures {
+        let _ = writeln!(
+            out,
+            "{}",
+            serde_json::to_string(g).map_err(Failure::internal)?
+        );
+    }
+    write_output(None, out.as_bytes())
+}
+
+fn db_verify(args: &DbVerifyArgs) -> Result<(), Failure> {
+    let db = open_db(&args.file)?;
+    db.verify()
+        .with_context(|| args.file.display().to_string())
+        .map_err(Failure::Input)?;
+    let out = format!(
+        "ok: {}: {} gestures, format version {}, every section checksum matches\n",
+        args.file.display(),
+        db.len(),
+        crate::db::FORMAT_VERSION
+    );
+    write_output(None, out.as_bytes())
 }
 
 /// Serialises `value` as pretty JSON (with a final newline) to `path` or stdout.
@@ -262,6 +787,14 @@ pub fn write_output(path: Option<&Path>, bytes: &[u8]) -> Result<(), Failure> {
         Failure::Input(anyhow::Error::new(e).context(format!("cannot write {}", path.display())))
     };
     let mut file = tempfile::NamedTempFile::new_in(folder).map_err(unwritable)?;
+    // Temporary files are created owner-only; the result is an ordinary output file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        file.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(unwritable)?;
+    }
     file.write_all(bytes).map_err(unwritable)?;
     file.persist(path).map_err(|e| unwritable(e.error))?;
     Ok(())

@@ -4,7 +4,8 @@
 //! The modules follow the data flow of `docs/architecture.md` §1: decode the audio, track its
 //! pitch, place gesture slots at pitch peaks, describe each slot's speech with GeMAPS features,
 //! predict expressive parameters, search the gesture database, and synthesise the animation.
-//! The engine is synchronous and deterministic; only `cli` knows about processes and files.
+//! The offline side turns motion capture into that database. The engine is synchronous and
+//! deterministic; only `cli` (and the server) know about processes, files and sockets.
 
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
@@ -18,11 +19,26 @@ pub mod pitch;
 // Stage 3: pitch contour → gesture slots (peaks, windows, room).
 pub mod timing;
 
+// Stage 4: slot windows → GeMAPS / eGeMAPS features (openSMILE-compatible).
+pub mod gemaps;
+
 // Offline: stroke intervals in motion capture.
 pub mod segment;
 
+// Offline: motion capture — skeletons, BVH read/write, forward kinematics, the body frame.
+pub mod motion;
+
+// Offline: the five expressive parameters of a stroke.
+pub mod params;
+
+// Offline: the gesture database table file — builder, memory-mapped reader, verify.
+pub mod db;
+
 // Stage 5: slot features → predicted expressive parameters.
 pub mod model;
+
+// Offline: paired speech + motion recordings → training data for the model.
+pub mod training;
 
 // Stage 6: predicted parameters → database strokes (rank search, transition choice).
 pub mod matching;

@@ -158,6 +158,10 @@ pub fn app(state: AppState) -> Router {
             TraceLayer::new_for_http()
                 // One line per request at `info` (`-v`): status and latency, inside the span.
                 .on_response(DefaultOnResponse::new().level(tracing::Level::INFO))
+                // Not tower-http's default of an ERROR line per 5xx: shed load (503) and
+                // deadlines (504) are expected under pressure, and internal errors are logged
+                // by the envelope with their cause.
+                .on_failure(())
                 .make_span_with(|request: &Request<_>| {
                     let id = request
                         .headers()
