@@ -54,3 +54,7 @@ pub mod pipeline;
 
 // Front end: the command line.
 pub mod cli;
+
+// Front end: the HTTP service (axum/tokio) over the pipeline; the only module besides the CLI that
+// knows about networking and async.
+pub mod server;
