@@ -760,6 +760,10 @@ mod tests {
     fn a_planted_monotone_relation_is_recovered() {
         let model = train(&planted(1), 5, "test", &NAMES, "planted").unwrap();
         let velocity = score(&model, "velocity");
+        eprintln!(
+            "planted: r {:.3}, R² {:.3} (baseline R² {:.3})",
+            velocity.pearson_r, velocity.r2, velocity.baseline_r2
+        );
         assert!(velocity.pearson_r >= 0.8, "r = {}", velocity.pearson_r);
         assert!(velocity.r2 > velocity.baseline_r2 + 0.5);
         // The weight of the planted feature dominates.
@@ -793,6 +797,10 @@ mod tests {
         }
         let model = train(&data, 5, "test", &NAMES, "shuffled").unwrap();
         for s in &model.training.as_ref().unwrap().scores {
+            eprintln!(
+                "shuffled {}: R² {:.3} (baseline {:.3})",
+                s.parameter, s.r2, s.baseline_r2
+            );
             assert!(s.r2 <= 0.05, "{}: R² {}", s.parameter, s.r2);
         }
     }
