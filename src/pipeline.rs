@@ -369,14 +369,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         let windows: Vec<SampleRange> = timing
             .slots
             .iter()
-            .map(|s| {
-                SampleRange::from_seconds(s.window.start_s, s.window.end_s)
-                    .map(|r| SampleRange {
-                        start: r.start.min(clip.samples().len()),
-                        end: r.end.min(clip.samples().len()),
-                    })
-                    .unwrap_or(SampleRange { start: 0, end: 0 })
-            })
+            .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len()))
             .collect();
         let features = self.extractor.extract_segments(clip.samples(), &windows);
         let predictions = self.model.predict(&features);
@@ -611,13 +604,6 @@ impl<D: AsRef<[u8]>> Engine<D> {
             .db
             .gesture(c.gesture as usize)
             .map_err(|e| PipelineError::Internal(e.to_string()))?;
-        let values = |v: &crate::db::reader::ParamValues| ParameterValues {
-            velocity: v.velocity,
-            acceleration: v.acceleration,
-            size: v.size,
-            swivel: v.swivel,
-            hand_opening: v.hand_opening,
-        };
         Ok(ScheduledGesture {
             index,
             pitch_peak_s: slot.pitch_peak_s,
@@ -635,8 +621,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 source: entry.source,
                 speaker: entry.speaker,
                 hand: entry.hand,
-                params: values(&entry.normalized),
-                raw: values(&entry.raw),
+                params: entry.normalized,
+                raw: entry.raw,
                 score: c.score,
                 candidates_considered: c.candidates_considered,
             },

@@ -7,7 +7,8 @@
 
 use serde::Serialize;
 
-use crate::matching::{MatchMode, PARAMETERS};
+use crate::matching::MatchMode;
+pub use crate::params::ParameterValues;
 use crate::segment::Hand;
 use crate::timing::Interval;
 
@@ -162,57 +163,6 @@ pub struct Warning {
     pub code: &'static str,
     /// What happened, for a person.
     pub message: String,
-}
-
-/// The five parameters with unknown ones left out (never `null`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct ParameterValues {
-    /// Mean wrist speed.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub velocity: Option<f64>,
-    /// Acceleration to the first speed peak.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub acceleration: Option<f64>,
-    /// Wrist path length.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub size: Option<f64>,
-    /// Arm swivel angle.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub swivel: Option<f64>,
-    /// Hand opening relative to rest.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub hand_opening: Option<f64>,
-}
-
-impl ParameterValues {
-    /// From values in [`PARAMETERS`] order, NaN (or a parameter not in `known`) left out.
-    pub fn from_array(values: [f64; 5], known: &[bool; 5]) -> Self {
-        let pick = |p: usize| (known[p] && values[p].is_finite()).then_some(values[p]);
-        Self {
-            velocity: pick(0),
-            acceleration: pick(1),
-            size: pick(2),
-            swivel: pick(3),
-            hand_opening: pick(4),
-        }
-    }
-
-    /// Names of the parameters present, in [`PARAMETERS`] order.
-    pub fn names(&self) -> Vec<&'static str> {
-        let present = [
-            self.velocity.is_some(),
-            self.acceleration.is_some(),
-            self.size.is_some(),
-            self.swivel.is_some(),
-            self.hand_opening.is_some(),
-        ];
-        PARAMETERS
-            .iter()
-            .zip(present)
-            .filter(|(_, p)| *p)
-            .map(|(n, _)| *n)
-            .collect()
-    }
 }
 
 #[cfg(test)]

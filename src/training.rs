@@ -180,14 +180,7 @@ pub fn training_set(
         let slots = slots_at_peaks(&sorted_peaks, duration_s);
         let windows: Vec<SampleRange> = slots
             .iter()
-            .map(|s| {
-                SampleRange::from_seconds(s.window.start_s, s.window.end_s)
-                    .map(|r| SampleRange {
-                        start: r.start.min(clip.samples().len()),
-                        end: r.end.min(clip.samples().len()),
-                    })
-                    .unwrap_or(SampleRange { start: 0, end: 0 })
-            })
+            .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len()))
             .collect();
         let features = extractor.extract_segments(clip.samples(), &windows);
         for (slot_index, &i) in order.iter().enumerate() {

@@ -74,37 +74,7 @@ impl StrokeMotion<'_> {
 }
 
 /// Raw or normalised values of one gesture, unknown ones left out (the §5 JSON rule).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct ParamValues {
-    /// Velocity.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub velocity: Option<f64>,
-    /// Acceleration.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub acceleration: Option<f64>,
-    /// Size.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub size: Option<f64>,
-    /// Swivel.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub swivel: Option<f64>,
-    /// Hand opening.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub hand_opening: Option<f64>,
-}
-
-impl ParamValues {
-    fn from_values(v: [f32; PARAMETER_COUNT]) -> Self {
-        let o = |x: f32| (!x.is_nan()).then_some(f64::from(x));
-        Self {
-            velocity: o(v[0]),
-            acceleration: o(v[1]),
-            size: o(v[2]),
-            swivel: o(v[3]),
-            hand_opening: o(v[4]),
-        }
-    }
-}
+pub use crate::params::ParameterValues as ParamValues;
 
 /// One gesture as `db inspect --gestures` lists it (`docs/architecture.md` §6).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -566,7 +536,7 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
             for (p, x) in v.iter_mut().enumerate() {
                 *x = col[p * self.n + id];
             }
-            ParamValues::from_values(v)
+            ParamValues::from_f32(v)
         };
         let (start_frame, end_frame) = self.frames(id);
         Ok(GestureEntry {

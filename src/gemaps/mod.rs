@@ -132,6 +132,15 @@ pub struct SampleRange {
 }
 
 impl SampleRange {
+    /// [`from_seconds`](Self::from_seconds) cut to a clip of `clip_len` samples; empty for
+    /// bounds that name no samples (a window the pipeline clipped to the audio never does).
+    pub fn clipped(start_s: f64, end_s: f64, clip_len: usize) -> Self {
+        Self::from_seconds(start_s, end_s).map_or(Self { start: 0, end: 0 }, |r| Self {
+            start: r.start.min(clip_len),
+            end: r.end.min(clip_len),
+        })
+    }
+
     /// The samples openSMILE-python analyses for `[start_s, end_s)` at 16 kHz: first sample
     /// round(start·16000), length round((end − start)·16000), both rounding ties to even.
     /// `None` for negative, non-finite or reversed bounds.
