@@ -266,6 +266,13 @@ fn pcm16_to_mono(data: &[u8], channels: usize, declared: u64) -> Result<Vec<f32>
         });
     }
     let samples = &data[..declared as usize * 2];
+    if channels == 1 {
+        // The common case, kept to a plain map so that it vectorises.
+        return Ok(samples
+            .chunks_exact(2)
+            .map(|b| f32::from(i16::from_le_bytes([b[0], b[1]])) * (1.0 / 32768.0))
+            .collect());
+    }
     let scale = 1.0 / (32768.0 * channels as f64);
     Ok(samples
         .chunks_exact(2 * channels)

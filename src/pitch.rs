@@ -704,6 +704,18 @@ impl PitchTracker {
             }
         }
 
+        // ln f of every voiced candidate, once: the octave-jump cost is |log2(f1/f2)|, taken as
+        // |ln f1 − ln f2|·log2 e (equal to rounding, and no logarithm per candidate pair).
+        let ln_f: Vec<f64> = candidates
+            .par_iter()
+            .map(|c| {
+                if voiced(c.frequency) {
+                    c.frequency.ln()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         for i in 1..n_frames {
             let (done, rest) = delta.split_at_mut(i * width);
             let prev_delta = &done[(i - 1) * width..];
@@ -711,6 +723,8 @@ impl PitchTracker {
             let prev = &candidates[(i - 1) * width..i * width];
             let cur = &candidates[i * width..(i + 1) * width];
             let prev_count = summaries[i - 1].count;
+            let prev_ln = &ln_f[(i - 1) * width..i * width];
+            let cur_ln = &ln_f[i * width..(i + 1) * width];
             for icand2 in 0..summaries[i].count {
                 let f2 = cur[icand2].frequency;
                 let current_voiced = voiced(f2);
@@ -720,7 +734,9 @@ impl PitchTracker {
                     let f1 = prev[icand1].frequency;
                     let transition = match (voiced(f1), current_voiced) {
                         (false, false) => 0.0,
-                        (true, true) => jump_cost * log2(f1 / f2).abs(),
+                        (true, true) => {
+                            jump_cost * ((prev_ln[icand1] - cur_ln[icand2]) * LOG2_E).abs()
+                        }
                         _ => vuv_cost,
                     };
                     let value = prev_delta[icand1] - transition + cur_delta[icand2];
