@@ -74,6 +74,20 @@ pub const SCALE_NAMES: [&str; 5] = [
 ];
 
 impl GenerateRequest {
+    /// The settings as the Schedule reports them (`scale` only when a multiplier is not 1).
+    pub fn schedule_settings(&self) -> Settings {
+        Settings {
+            match_mode: self.match_mode,
+            peak_prominence: self.peak_prominence,
+            peak_min_distance_s: self.peak_min_distance_s,
+            no_repeat: self.no_repeat,
+            speaker: self.speaker.clone(),
+            seed: self.seed,
+            scale: (self.scale != [1.0; 5])
+                .then(|| ParameterValues::from_array(self.scale, &[true; 5])),
+        }
+    }
+
     /// Checks every setting against its range.
     ///
     /// # Errors
@@ -505,16 +519,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 id: self.model_id.clone(),
                 kind: model_kind(&self.model).to_owned(),
             },
-            settings: Settings {
-                match_mode: request.match_mode,
-                peak_prominence: request.peak_prominence,
-                peak_min_distance_s: request.peak_min_distance_s,
-                no_repeat: request.no_repeat,
-                speaker: request.speaker.clone(),
-                seed: request.seed,
-                scale: (request.scale != [1.0; 5])
-                    .then(|| ParameterValues::from_array(request.scale, &[true; 5])),
-            },
+            settings: request.schedule_settings(),
             gestures,
             warnings,
         };
@@ -788,6 +793,7 @@ impl GestureService for Engine<memmap2::Mmap> {
         request: &GenerateRequest,
         want_bvh: bool,
     ) -> Result<Generated, PipelineError> {
+        // Settings first, so a bad parameter is reported before the audio is decoded.
         request.validate()?;
         let clip = crate::audio::decode(
             audio,

@@ -19,7 +19,7 @@ use expressgesture::pipeline::{GenerateRequest, Generated, GestureService, Pipel
 use expressgesture::pitch::{PitchSettings, PitchTracker};
 use expressgesture::schedule::{
     AudioInfo, DatabaseInfo, Match, ModelInfo, ParameterValues, Preparation, PreparationFrom,
-    SCHEMA, Schedule, ScheduledGesture, Settings as ScheduleSettings, Warning,
+    SCHEMA, Schedule, ScheduledGesture, Warning,
 };
 use expressgesture::segment::Hand;
 use expressgesture::server::negotiate::{GENERATE_PARAMS, ParamKind};
@@ -199,15 +199,7 @@ impl TestEngine {
                 id: "prior.json sha256:test".into(),
                 kind: "prior".into(),
             },
-            settings: ScheduleSettings {
-                match_mode: request.match_mode,
-                peak_prominence: request.peak_prominence,
-                peak_min_distance_s: request.peak_min_distance_s,
-                no_repeat: request.no_repeat,
-                speaker: request.speaker.clone(),
-                seed: request.seed,
-                scale: None,
-            },
+            settings: request.schedule_settings(),
             gestures,
             warnings,
         };

@@ -58,12 +58,7 @@ pub(super) async fn summary(
     arrival: Option<Extension<Arrival>>,
     headers: HeaderMap,
 ) -> Response {
-    let result = async {
-        negotiate::negotiate(None, &headers, &[Format::Json])?;
-        let value = on_pool(&state, arrival.map(|a| a.0), |s| s.database_json()).await?;
-        json(&value)
-    };
-    result.await.unwrap_or_else(IntoResponse::into_response)
+    metadata(state, arrival, headers, |s| s.database_json()).await
 }
 
 /// `GET /v1/model`.
@@ -72,9 +67,19 @@ pub(super) async fn model(
     arrival: Option<Extension<Arrival>>,
     headers: HeaderMap,
 ) -> Response {
+    metadata(state, arrival, headers, |s| s.model_json()).await
+}
+
+/// A JSON document the engine describes itself with, read on the worker pool.
+async fn metadata(
+    state: AppState,
+    arrival: Option<Extension<Arrival>>,
+    headers: HeaderMap,
+    describe: fn(&dyn GestureService) -> serde_json::Value,
+) -> Response {
     let result = async {
         negotiate::negotiate(None, &headers, &[Format::Json])?;
-        let value = on_pool(&state, arrival.map(|a| a.0), |s| s.model_json()).await?;
+        let value = on_pool(&state, arrival.map(|a| a.0), describe).await?;
         json(&value)
     };
     result.await.unwrap_or_else(IntoResponse::into_response)
