@@ -93,6 +93,16 @@ fn rss_kib() -> (u64, u64) {
     (field("RssAnon:"), field("RssFile:"))
 }
 
+/// Drops `path`'s pages from the page cache (coreutils `dd iflag=nocache count=0`, i.e.
+/// `posix_fadvise(DONTNEED)` over the whole file). False if that could not be run.
+fn drop_from_page_cache(path: &std::path::Path) -> bool {
+    std::process::Command::new("dd")
+        .arg(format!("if={}", path.display()))
+        .args(["iflag=nocache", "count=0", "status=none"])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
 fn benches(c: &mut Criterion) {
     let motion = skeleton_motion();
     let dir = tempfile::tempdir().unwrap();
@@ -148,6 +158,38 @@ fn benches(c: &mut Criterion) {
     g.bench_function("open 1,000,000 strokes (mmap)", |b| {
         b.iter(|| black_box(open_mmap(&big_path).unwrap()).len())
     });
+    // Cold: the file's pages are dropped from the page cache before every open (outside the
+    // timed region), so the open pays for its disk reads. The spread matters as much as the
+    // median (a service restart opens once), so 50 single cold opens are reported first.
+    if drop_from_page_cache(&big_path) {
+        let mut times: Vec<Duration> = (0..50)
+            .map(|_| {
+                drop_from_page_cache(&big_path);
+                let t = Instant::now();
+                black_box(open_mmap(&big_path).unwrap().len());
+                t.elapsed()
+            })
+            .collect();
+        times.sort();
+        eprintln!(
+            "1,000,000 strokes, 50 cold opens: min {:?}, median {:?}, 90th {:?}, max {:?}",
+            times[0], times[25], times[45], times[49]
+        );
+        g.bench_function("open 1,000,000 strokes (mmap, cold page cache)", |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    drop_from_page_cache(&big_path);
+                    let t = Instant::now();
+                    black_box(open_mmap(&big_path).unwrap().len());
+                    total += t.elapsed();
+                }
+                total
+            })
+        });
+    } else {
+        eprintln!("skipped: cold open (cannot drop the file from the page cache with dd)");
+    }
     g.bench_function("verify 23,700 strokes", |b| {
         let db = GestureDb::open(small.clone()).unwrap();
         b.iter(|| db.verify().unwrap())

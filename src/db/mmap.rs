@@ -7,6 +7,10 @@ use memmap2::{Advice, Mmap};
 
 use super::{DbError, GestureDb};
 
+/// Bytes read ahead for opening: the header and the metadata after it (the default database's
+/// header and metadata take 29 kB; a larger one faults the rest in page by page).
+const OPENING_BYTES: usize = 64 * 1024;
+
 /// Maps `path` read-only and opens it as a table (header and bounds checks only; pages are
 /// read from disk as queries touch them).
 ///
@@ -19,11 +23,13 @@ pub fn open_mmap(path: &Path) -> Result<GestureDb<Mmap>, DbError> {
     };
     let file = File::open(path).map_err(io)?;
     let map = map_read_only(&file).map_err(io)?;
-    // Opening touches two pages (header, metadata). Without this hint the first fault on a cold
-    // file starts the kernel's mmap read-ahead of a large window, which costs milliseconds on a
-    // busy disk; afterwards normal read-ahead suits column scans. The hints are only advice, so
-    // a kernel that refuses them changes nothing but speed.
+    // Opening reads the header and the metadata that follows it (a few kB). Random access stops
+    // the first fault on a cold file from starting the kernel's mmap read-ahead of a large
+    // window (milliseconds on a busy disk), and asking for the opening bytes up front reads them
+    // in one request instead of a fault per page. Afterwards normal read-ahead suits column
+    // scans. The hints are only advice: a kernel that refuses them changes nothing but speed.
     let _ = map.advise(Advice::Random);
+    let _ = map.advise_range(Advice::WillNeed, 0, map.len().min(OPENING_BYTES));
     let db = GestureDb::open(map)?;
     let _ = db.storage().advise(Advice::Normal);
     Ok(db)
