@@ -15,8 +15,16 @@
 //!   among the reachable ones weighted toward better scores.
 //!
 //! Rank mode compares normalised values on a grid of [`RANK_LEVELS`] steps (1/1023 of the
-//! database's 1st–99th percentile range), so that ranks come from a per-query histogram instead
-//! of a sort: O(N) per query with no allocation, exactly equal to sorting on the same grid.
+//! database's 1st–99th percentile range), so that ranks come from per-query histograms instead
+//! of a sort, exactly equal to sorting on the same grid. A [`RankIndex`], built once per table,
+//! keeps the strokes in duration order with cumulative level counts every few thousand strokes:
+//! a query's histograms cost a few block differences, each parameter's weighted ranks
+//! (w_p · rank_p, weights × 10 so that scores are exact integers) become a table, and scoring a
+//! stroke is five look-ups and a comparison with the current tenth-best score. No allocation per
+//! query. Scores are ordered exactly — Σ w10_p · rank_p over Σ_known w10_p, cross-multiplied — so
+//! mathematically equal scores order by row; the reported score is the f64 value of the formula.
+
+use std::ops::Range;
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -98,15 +106,30 @@ pub struct Candidate {
     pub used: bool,
 }
 
-/// Every stroke's normalised parameters on the rank grid, computed once per table (the plan);
-/// queries then only count and look up.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RankIndex {
-    levels: Vec<[u16; 5]>,
-}
+/// The weights × 10, in [`PARAMETERS`] order: rank-mode scores are compared as exact integers
+/// (`Σ_known w10_p · rank_p` over `Σ_known w10_p`, cross-multiplied), so mathematically equal
+/// scores are equal and order by row.
+const WEIGHTS_X10: [u32; 5] = [6, 8, 11, 13, 10];
 
-/// Grid level of an unknown value.
-const UNKNOWN: u16 = u16::MAX;
+/// Grid level of an unknown value. Its entry in every per-query table is 0: it counts nothing
+/// that is read and adds nothing to a score, so no loop branches on unknown values.
+const UNKNOWN_LEVEL: usize = RANK_LEVELS;
+
+/// Bits of one level in a [`PackedStroke`] (levels 0..=1024).
+const LEVEL_BITS: u32 = 11;
+const LEVEL_MASK: u64 = (1 << LEVEL_BITS) - 1;
+/// Where a [`PackedStroke`] keeps its known weight, after the five levels.
+const KNOWN_WEIGHT_SHIFT: u32 = 5 * LEVEL_BITS;
+
+/// Entries of a per-query table indexed by a level: every value an 11-bit field can hold, so that
+/// indexing by a masked level needs no bounds check. Only `0..=UNKNOWN_LEVEL` is ever touched.
+const LEVEL_SLOTS: usize = 1 << LEVEL_BITS;
+
+/// A per-query count or weighted rank of every grid level of one parameter.
+type LevelTable = [u32; LEVEL_SLOTS];
+
+/// Known weights (`Σ_known w10_p` ≤ 48) index an array of this length without a bounds check.
+const KNOWN_WEIGHT_SLOTS: usize = 64;
 
 /// Σ_all w / Σ_known w for every set of known parameters (bit p = parameter p known).
 const RENORMALISATION: [f64; 32] = {
@@ -127,38 +150,262 @@ const RENORMALISATION: [f64; 32] = {
     table
 };
 
-impl RankIndex {
-    /// The grid levels of every stroke of `table` ([`UNKNOWN`] for NaN).
-    pub fn new(table: &StrokeColumns<'_>) -> Self {
-        Self {
-            levels: (0..table.len())
-                .map(|g| {
-                    std::array::from_fn(|p| {
-                        let v = table.normalized[p][g];
-                        if v.is_nan() { UNKNOWN } else { level(v) }
-                    })
-                })
-                .collect(),
+/// One stroke's five grid levels ([`UNKNOWN_LEVEL`] where unknown) and its known weight
+/// `Σ_known w10_p`, in one word: the scoring loop reads one load per stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PackedStroke(u64);
+
+impl PackedStroke {
+    fn new(levels: [usize; 5]) -> Self {
+        let mut word = 0;
+        let mut known_weight = 0;
+        for (p, &l) in levels.iter().enumerate() {
+            debug_assert!(l <= UNKNOWN_LEVEL);
+            word |= (l as u64) << (p as u32 * LEVEL_BITS);
+            if l != UNKNOWN_LEVEL {
+                known_weight += u64::from(WEIGHTS_X10[p]);
+            }
         }
+        Self(word | known_weight << KNOWN_WEIGHT_SHIFT)
+    }
+
+    fn level(self, p: usize) -> usize {
+        ((self.0 >> (p as u32 * LEVEL_BITS)) & LEVEL_MASK) as usize
+    }
+
+    /// `Σ_known w10_p`, below [`KNOWN_WEIGHT_SLOTS`].
+    fn known_weight(self) -> usize {
+        (self.0 >> KNOWN_WEIGHT_SHIFT) as usize & (KNOWN_WEIGHT_SLOTS - 1)
+    }
+}
+
+/// The table rearranged for rank queries, built once per table (the Engine keeps it).
+///
+/// Strokes are ordered by duration, so the duration filter is a range of positions found by two
+/// binary searches. Every `block_len` positions the index keeps the cumulative count of each
+/// parameter's grid levels, so a range's histograms cost two block differences plus a scan of at
+/// most `block_len` strokes at its ends. Strokes that can never be candidates (no known
+/// parameter, or a NaN duration) are left out: they count in no rank either.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankIndex {
+    /// Rows of the table it was built for.
+    table_len: usize,
+    /// Duration of each position, ascending.
+    durations_s: Vec<f32>,
+    /// Table row of each position.
+    rows: Vec<u32>,
+    /// Speaker of each position.
+    speakers: Vec<u32>,
+    /// Grid levels and known weight of each position.
+    strokes: Vec<PackedStroke>,
+    /// Distance between two stored cumulative counts, in positions.
+    block_len: usize,
+    /// `prefix_counts[b * 5 + p][l]`: positions before `min(b · block_len, len)` whose parameter p
+    /// sits on level l.
+    prefix_counts: Vec<[u32; RANK_LEVELS]>,
+    /// The distinct known weights of the strokes, ascending.
+    known_weights: Vec<usize>,
+}
+
+/// Blocks are at least this long, so that small tables keep few cumulative counts.
+const MIN_BLOCK_LEN: usize = 2048;
+
+/// At most this many blocks (each boundary costs 5 × 1024 counts = 20 kB).
+const MAX_BLOCKS: usize = 64;
+
+impl RankIndex {
+    /// The index of `table`.
+    ///
+    /// # Panics
+    /// If the table has more strokes than rank-mode integer scores can count
+    /// (`u32::MAX / 48`, about 89 million).
+    pub fn new(table: &StrokeColumns<'_>) -> Self {
+        Self::with_block_len(table, MIN_BLOCK_LEN.max(table.len().div_ceil(MAX_BLOCKS)))
+    }
+
+    fn with_block_len(table: &StrokeColumns<'_>, block_len: usize) -> Self {
+        let total_weight: u32 = WEIGHTS_X10.iter().sum();
+        assert!(
+            table.len() <= (u32::MAX / total_weight) as usize,
+            "{} strokes are too many for rank-mode scores",
+            table.len()
+        );
+        let block_len = block_len.max(1);
+        let level_of = |p: usize, g: usize| {
+            let v = table.normalized[p][g];
+            if v.is_nan() {
+                UNKNOWN_LEVEL
+            } else {
+                usize::from(level(v))
+            }
+        };
+        let mut order: Vec<usize> = (0..table.len())
+            .filter(|&g| {
+                !table.duration_s[g].is_nan() && (0..5).any(|p| level_of(p, g) != UNKNOWN_LEVEL)
+            })
+            .collect();
+        // Stable: equal durations keep row order (not needed for the result, which orders ties
+        // by row anyway, but it keeps the index reproducible).
+        order.sort_by(|&a, &b| table.duration_s[a].total_cmp(&table.duration_s[b]));
+        let strokes: Vec<PackedStroke> = order
+            .iter()
+            .map(|&g| PackedStroke::new(std::array::from_fn(|p| level_of(p, g))))
+            .collect();
+
+        let boundaries = strokes.len().div_ceil(block_len) + 1;
+        let mut prefix_counts = Vec::with_capacity(boundaries * 5);
+        let mut running = vec![[0u32; RANK_LEVELS + 1]; 5];
+        for b in 0..boundaries {
+            let start = ((b.max(1) - 1) * block_len).min(strokes.len());
+            let end = (b * block_len).min(strokes.len());
+            for stroke in &strokes[start..end] {
+                for (p, counts) in running.iter_mut().enumerate() {
+                    counts[stroke.level(p)] += 1;
+                }
+            }
+            for counts in &running {
+                prefix_counts.push(std::array::from_fn(|l| counts[l]));
+            }
+        }
+
+        let mut known_weights: Vec<usize> = strokes.iter().map(|s| s.known_weight()).collect();
+        known_weights.sort_unstable();
+        known_weights.dedup();
+        Self {
+            table_len: table.len(),
+            durations_s: order.iter().map(|&g| table.duration_s[g]).collect(),
+            rows: order.iter().map(|&g| g as u32).collect(),
+            speakers: order.iter().map(|&g| table.speaker[g]).collect(),
+            strokes,
+            block_len,
+            prefix_counts,
+            known_weights,
+        }
+    }
+
+    /// The positions whose duration d passes the filter `MIN_STROKE_S ≤ d ≤ max_duration_s`
+    /// (compared as f64, like the definition; f32 → f64 is exact and monotone, so the passing
+    /// positions of the sorted durations are one range).
+    fn duration_range(&self, max_duration_s: f64) -> Range<usize> {
+        let start = self
+            .durations_s
+            .partition_point(|&d| f64::from(d) < MIN_STROKE_S);
+        let end = self
+            .durations_s
+            .partition_point(|&d| f64::from(d) <= max_duration_s);
+        start..end.max(start)
+    }
+
+    /// Sets `histograms` to the level counts of the positions in `range` (bins from
+    /// [`UNKNOWN_LEVEL`] up are left as they are: nothing reads them).
+    fn count_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
+        // counts(range) = prefix(end) − prefix(start); each prefix is the nearest stored
+        // boundary's counts corrected by the strokes between that boundary and the position.
+        // Wrapping arithmetic: the intermediate sums may go below zero, the result cannot.
+        let (upper, lower) = (
+            self.nearest_boundary(range.end),
+            self.nearest_boundary(range.start),
+        );
+        for (p, histogram) in histograms.iter_mut().enumerate() {
+            let plus = &self.prefix_counts[upper * 5 + p];
+            let minus = &self.prefix_counts[lower * 5 + p];
+            for ((h, &a), &b) in histogram.iter_mut().zip(plus).zip(minus) {
+                *h = a.wrapping_sub(b);
+            }
+        }
+        self.count_between(self.boundary_position(upper), range.end, 1, histograms);
+        self.count_between(
+            self.boundary_position(lower),
+            range.start,
+            1u32.wrapping_neg(),
+            histograms,
+        );
+    }
+
+    /// Adds `delta` (1 or −1 in wrapping arithmetic) to the histograms for every position from
+    /// `boundary` up to `position` — or subtracts it for every one from `position` up to
+    /// `boundary` when the boundary lies above.
+    fn count_between(
+        &self,
+        boundary: usize,
+        position: usize,
+        delta: u32,
+        histograms: &mut [LevelTable; 5],
+    ) {
+        if boundary <= position {
+            count_positions(&self.strokes, boundary..position, delta, histograms);
+        } else {
+            count_positions(
+                &self.strokes,
+                position..boundary,
+                delta.wrapping_neg(),
+                histograms,
+            );
+        }
+    }
+
+    /// The stored boundary closest to `position`.
+    fn nearest_boundary(&self, position: usize) -> usize {
+        let below = position / self.block_len;
+        let above = below + 1;
+        if above * 5 < self.prefix_counts.len()
+            && self.boundary_position(above) - position < position - self.boundary_position(below)
+        {
+            above
+        } else {
+            below
+        }
+    }
+
+    fn boundary_position(&self, boundary: usize) -> usize {
+        (boundary * self.block_len).min(self.strokes.len())
+    }
+}
+
+/// Adds `delta` to the level counts of every stroke in `range`.
+fn count_positions(
+    strokes: &[PackedStroke],
+    range: Range<usize>,
+    delta: u32,
+    histograms: &mut [LevelTable; 5],
+) {
+    for &stroke in &strokes[range] {
+        count_stroke(stroke, delta, histograms);
+    }
+}
+
+/// Adds `delta` to the counts of one stroke's levels.
+fn count_stroke(stroke: PackedStroke, delta: u32, histograms: &mut [LevelTable; 5]) {
+    for (p, histogram) in histograms.iter_mut().enumerate() {
+        let count = &mut histogram[stroke.level(p)];
+        *count = count.wrapping_add(delta);
     }
 }
 
 /// Scratch space for searches, sized once and reused by every query.
 #[derive(Debug)]
 pub struct Matcher {
-    histograms: [Vec<u32>; 5],
-    rank_of_level: [Vec<u32>; 5],
-    /// The filtered strokes of the current query.
+    /// Per parameter, how many filtered strokes sit on each grid level.
+    histograms: Box<[LevelTable; 5]>,
+    /// Per parameter, `w10_p · rank_p` of each grid level (0 for [`UNKNOWN_LEVEL`]).
+    weighted_ranks: Box<[LevelTable; 5]>,
+    /// The filtered positions of a query that filters by more than duration.
     eligible: Vec<u32>,
+    best: BestStrokes,
 }
+
+/// How often the first scoring pass samples the filtered strokes: a few well-spread good scores
+/// make the admission threshold tight early, whatever order the durations put scores in.
+const SAMPLE_STRIDE: usize = 64;
 
 impl Matcher {
     /// Scratch for tables of up to `strokes` rows (it grows if a larger one comes).
     pub fn new(strokes: usize) -> Self {
         Self {
-            histograms: std::array::from_fn(|_| vec![0; RANK_LEVELS]),
-            rank_of_level: std::array::from_fn(|_| vec![0; RANK_LEVELS]),
+            histograms: Box::new([[0; LEVEL_SLOTS]; 5]),
+            weighted_ranks: Box::new([[0; LEVEL_SLOTS]; 5]),
             eligible: Vec::with_capacity(strokes),
+            best: BestStrokes::default(),
         }
     }
 
@@ -175,70 +422,252 @@ impl Matcher {
         out: &mut Vec<Candidate>,
     ) {
         assert_eq!(
-            index.levels.len(),
+            index.table_len,
             table.len(),
             "the index belongs to the table"
         );
         out.clear();
-        self.eligible.clear();
-        let rank = query.mode == MatchMode::Rank;
-        if rank {
-            self.histograms.iter_mut().for_each(|h| h.fill(0));
+        match query.mode {
+            MatchMode::Rank => self.rank_candidates(index, query, out),
+            MatchMode::Distance => distance_candidates(table, query, out),
         }
-        // One pass: filter, and count the survivors per grid level.
-        for g in 0..table.len() {
-            let duration = f64::from(table.duration_s[g]);
-            if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
-                || query.speaker.is_some_and(|s| table.speaker[g] != s)
-                || (query.no_repeat && query.used.get(g).copied().unwrap_or(false))
-            {
+    }
+
+    fn rank_candidates(&mut self, index: &RankIndex, query: &Query<'_>, out: &mut Vec<Candidate>) {
+        let range = index.duration_range(query.max_duration_s);
+        // No-repeat filters nothing when nothing is used.
+        let only_duration = query.speaker.is_none() && (!query.no_repeat || query.used.is_empty());
+        self.best.clear();
+        if only_duration {
+            // The filtered strokes are the range: counts from the stored prefixes, one
+            // sequential scoring pass.
+            index.count_range(range.clone(), &mut self.histograms);
+            self.rank_tables(query);
+            let strokes = || {
+                range
+                    .clone()
+                    .zip(index.strokes[range.clone()].iter().copied())
+            };
+            let sample = strokes().step_by(SAMPLE_STRIDE);
+            self.best
+                .offer_all(&self.weighted_ranks, index, sample, query.used);
+            self.best
+                .offer_all(&self.weighted_ranks, index, strokes(), query.used);
+        } else {
+            self.eligible.clear();
+            self.eligible.extend(
+                range
+                    .filter(|&i| {
+                        query.speaker.is_none_or(|s| index.speakers[i] == s)
+                            && !(query.no_repeat && is_used(query.used, index.rows[i] as usize))
+                    })
+                    .map(|i| i as u32),
+            );
+            for histogram in self.histograms.iter_mut() {
+                histogram[..RANK_LEVELS].fill(0);
+            }
+            for &i in &self.eligible {
+                count_stroke(index.strokes[i as usize], 1, &mut self.histograms);
+            }
+            self.rank_tables(query);
+            let positions = || {
+                self.eligible
+                    .iter()
+                    .map(|&i| (i as usize, index.strokes[i as usize]))
+            };
+            self.best.offer_all(
+                &self.weighted_ranks,
+                index,
+                positions().step_by(SAMPLE_STRIDE),
+                query.used,
+            );
+            self.best
+                .offer_all(&self.weighted_ranks, index, positions(), query.used);
+        }
+        out.extend(
+            self.best
+                .unused
+                .iter()
+                .chain(&self.best.used)
+                .take(CANDIDATES)
+                .map(|s| Candidate {
+                    gesture: s.row,
+                    score: self.reported_score(index.strokes[s.position as usize]),
+                    used: is_used(query.used, s.row as usize),
+                }),
+        );
+    }
+
+    /// `weighted_ranks` from `histograms`; parameters no filtered stroke knows are skipped (no
+    /// stroke looks them up).
+    fn rank_tables(&mut self, query: &Query<'_>) {
+        let parameters = self.histograms.iter().zip(self.weighted_ranks.iter_mut());
+        for (p, (histogram, table)) in parameters.enumerate() {
+            let histogram = &histogram[..RANK_LEVELS];
+            if histogram.iter().all(|&c| c == 0) {
                 continue;
             }
-            if rank {
-                for (histogram, &l) in self.histograms.iter_mut().zip(&index.levels[g]) {
-                    if l != UNKNOWN {
-                        histogram[usize::from(l)] += 1;
-                    }
-                }
+            let table = &mut table[..RANK_LEVELS];
+            rank_levels(histogram, target_level(query.target[p]), table);
+            for entry in table {
+                *entry *= WEIGHTS_X10[p];
             }
-            self.eligible.push(g as u32);
         }
-        if rank {
-            for (p, &q) in query.target.iter().enumerate() {
-                rank_levels(
-                    &self.histograms[p],
-                    target_level(q),
-                    &mut self.rank_of_level[p],
+    }
+
+    /// The score a candidate reports: Σ_known w_p · rank_p · (Σ_all w / Σ_known w) in f64,
+    /// summed in parameter order (the exact integer score decides the order; this is its value).
+    fn reported_score(&self, stroke: PackedStroke) -> f64 {
+        let mut sum = 0.0;
+        let mut known = 0;
+        for p in 0..5 {
+            let l = stroke.level(p);
+            if l == UNKNOWN_LEVEL {
+                continue;
+            }
+            known |= 1 << p;
+            sum += WEIGHTS[p] * f64::from(self.weighted_ranks[p][l] / WEIGHTS_X10[p]);
+        }
+        sum * RENORMALISATION[known]
+    }
+}
+
+fn is_used(used: &[bool], row: usize) -> bool {
+    used.get(row).copied().unwrap_or(false)
+}
+
+/// A scored stroke of a rank query.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RankedStroke {
+    /// `Σ_known w10_p · rank_p`.
+    weighted_rank_sum: u32,
+    /// `Σ_known w10_p`: the score is proportional to `weighted_rank_sum / known_weight`.
+    known_weight: u32,
+    row: u32,
+    /// Position in the [`RankIndex`].
+    position: u32,
+}
+
+impl RankedStroke {
+    /// Lower score, then lower row; scores compared exactly by cross-multiplication.
+    fn better_than(&self, other: &Self) -> bool {
+        let mine = u64::from(self.weighted_rank_sum) * u64::from(other.known_weight);
+        let theirs = u64::from(other.weighted_rank_sum) * u64::from(self.known_weight);
+        (mine, self.row) < (theirs, other.row)
+    }
+}
+
+/// The best unused and the best used strokes seen so far, each sorted and at most
+/// [`CANDIDATES`] long, and the admission threshold of the scoring loop.
+#[derive(Debug)]
+struct BestStrokes {
+    unused: Vec<RankedStroke>,
+    used: Vec<RankedStroke>,
+    /// `admit[k]`: the largest weighted-rank sum a stroke of known weight k may have and still
+    /// beat or tie the worst of a full `unused` list (u32::MAX while it is not full). Anything
+    /// above is worse than ten unused strokes, so it cannot be a candidate, used or not.
+    admit: [u32; KNOWN_WEIGHT_SLOTS],
+}
+
+impl Default for BestStrokes {
+    fn default() -> Self {
+        Self {
+            unused: Vec::with_capacity(CANDIDATES + 1),
+            used: Vec::with_capacity(CANDIDATES + 1),
+            admit: [u32::MAX; KNOWN_WEIGHT_SLOTS],
+        }
+    }
+}
+
+impl BestStrokes {
+    fn clear(&mut self) {
+        self.unused.clear();
+        self.used.clear();
+        self.admit = [u32::MAX; KNOWN_WEIGHT_SLOTS];
+    }
+
+    /// Scores `strokes` (position, levels) with five table look-ups each and offers those under
+    /// the threshold. A position may come twice (the sampling pass, then the full one).
+    fn offer_all(
+        &mut self,
+        weighted_ranks: &[LevelTable; 5],
+        index: &RankIndex,
+        strokes: impl Iterator<Item = (usize, PackedStroke)>,
+        used: &[bool],
+    ) {
+        for (position, stroke) in strokes {
+            let sum = (0..5)
+                .map(|p| weighted_ranks[p][stroke.level(p)])
+                .sum::<u32>();
+            let known_weight = stroke.known_weight();
+            if sum <= self.admit[known_weight] {
+                self.offer(
+                    RankedStroke {
+                        weighted_rank_sum: sum,
+                        known_weight: known_weight as u32,
+                        row: index.rows[position],
+                        position: position as u32,
+                    },
+                    used,
+                    &index.known_weights,
                 );
             }
         }
-        for &g in &self.eligible {
-            let levels = &index.levels[g as usize];
-            let mut sum = 0.0;
-            let mut known = 0usize;
-            for (p, &weight) in WEIGHTS.iter().enumerate() {
-                let l = levels[p];
-                if l == UNKNOWN {
-                    continue;
-                }
-                known |= 1 << p;
-                sum += weight
-                    * if rank {
-                        f64::from(self.rank_of_level[p][usize::from(l)])
-                    } else {
-                        (f64::from(table.normalized[p][g as usize]) - query.target[p]).abs()
-                    };
+    }
+
+    #[cold]
+    fn offer(&mut self, stroke: RankedStroke, used: &[bool], known_weights: &[usize]) {
+        let better = RankedStroke::better_than;
+        if is_used(used, stroke.row as usize) {
+            // Used strokes only matter while fewer than ten unused ones are known.
+            if self.unused.len() < CANDIDATES {
+                insert_bounded(&mut self.used, stroke, CANDIDATES, better);
             }
-            if known == 0 {
+        } else if insert_bounded(&mut self.unused, stroke, CANDIDATES, better)
+            && self.unused.len() == CANDIDATES
+        {
+            let worst = self.unused[CANDIDATES - 1];
+            for &k in known_weights {
+                // s / k ≤ worst.sum / worst.k  ⇔  s ≤ worst.sum · k / worst.k.
+                let bound =
+                    u64::from(worst.weighted_rank_sum) * k as u64 / u64::from(worst.known_weight);
+                self.admit[k] = u32::try_from(bound).unwrap_or(u32::MAX);
+            }
+        }
+    }
+}
+
+/// Distance mode: one pass over the table in row order, f64 scores.
+fn distance_candidates(table: &StrokeColumns<'_>, query: &Query<'_>, out: &mut Vec<Candidate>) {
+    let better =
+        |a: &Candidate, b: &Candidate| (a.used, a.score, a.gesture) < (b.used, b.score, b.gesture);
+    for g in 0..table.len() {
+        let duration = f64::from(table.duration_s[g]);
+        if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
+            || query.speaker.is_some_and(|s| table.speaker[g] != s)
+            || (query.no_repeat && is_used(query.used, g))
+        {
+            continue;
+        }
+        let mut sum = 0.0;
+        let mut known = 0usize;
+        for (p, &weight) in WEIGHTS.iter().enumerate() {
+            let v = table.normalized[p][g];
+            if v.is_nan() {
                 continue;
             }
-            let candidate = Candidate {
-                gesture: g,
-                score: sum * RENORMALISATION[known],
-                used: query.used.get(g as usize).copied().unwrap_or(false),
-            };
-            insert_bounded(out, candidate, CANDIDATES);
+            known |= 1 << p;
+            sum += weight * (f64::from(v) - query.target[p]).abs();
         }
+        if known == 0 {
+            continue;
+        }
+        let candidate = Candidate {
+            gesture: g as u32,
+            score: sum * RENORMALISATION[known],
+            used: is_used(query.used, g),
+        };
+        insert_bounded(out, candidate, CANDIDATES, better);
     }
 }
 
@@ -253,55 +682,59 @@ fn target_level(q: f64) -> f64 {
     q.clamp(0.0, 1.0) * (RANK_LEVELS - 1) as f64
 }
 
-/// Ranks of every level given how many gestures sit on each: walk outward from the target,
-/// equally distant levels forming one group that shares its rank.
+/// Ranks of every level given how many gestures sit on each: merge the levels below the target
+/// (nearest first) with those at or above it by distance, equally distant levels forming one
+/// group that shares its rank. Distances are the f64 `|level − target|`, as in the definition.
 fn rank_levels(histogram: &[u32], target: f64, ranks: &mut [u32]) {
-    let n = histogram.len() as isize;
-    // `left` < target ≤ `right`: the two nearest levels on either side.
-    let mut right = (target.ceil() as isize).clamp(0, n - 1);
-    let mut left = right - 1;
+    let n = histogram.len();
+    let distance = |l: usize| (l as f64 - target).abs();
+    // The next levels to place: `left − 1` below the target, `right` at or above it.
+    let mut right = (target.ceil().max(0.0) as usize).min(n - 1);
+    let mut left = right;
     let mut closer: u32 = 0;
-    while left >= 0 || right < n {
-        let dl = if left >= 0 {
-            target - left as f64
-        } else {
-            f64::INFINITY
-        };
-        let dr = if right < n {
-            right as f64 - target
-        } else {
-            f64::INFINITY
-        };
+    while left > 0 && right < n {
+        let (below, above) = (distance(left - 1), distance(right));
         let rank = closer + 1;
-        if dl == dr {
-            ranks[left as usize] = rank;
-            ranks[right as usize] = rank;
-            closer += histogram[left as usize] + histogram[right as usize];
+        if below <= above {
             left -= 1;
-            right += 1;
-        } else if dl < dr {
-            ranks[left as usize] = rank;
-            closer += histogram[left as usize];
-            left -= 1;
-        } else {
-            ranks[right as usize] = rank;
-            closer += histogram[right as usize];
+            ranks[left] = rank;
+            closer += histogram[left];
+        }
+        if above <= below {
+            ranks[right] = rank;
+            closer += histogram[right];
             right += 1;
         }
     }
+    // One side is used up; the other continues in order of distance.
+    for l in (0..left).rev() {
+        ranks[l] = closer + 1;
+        closer += histogram[l];
+    }
+    for l in right..n {
+        ranks[l] = closer + 1;
+        closer += histogram[l];
+    }
 }
 
-/// Keeps `out` sorted by (used, score, row) and at most `k` long.
-fn insert_bounded(out: &mut Vec<Candidate>, candidate: Candidate, k: usize) {
-    // Scores are finite sums of finite terms, so the comparison is total here.
-    let better =
-        |a: &Candidate, b: &Candidate| (a.used, a.score, a.gesture) < (b.used, b.score, b.gesture);
-    if out.len() == k && out.last().is_some_and(|worst| !better(&candidate, worst)) {
-        return;
+/// Inserts `item` into `list` (sorted by `better`, at most `k` long) unless it is not better
+/// than the k-th or is already there; true when it went in.
+fn insert_bounded<T: Copy + PartialEq>(
+    list: &mut Vec<T>,
+    item: T,
+    k: usize,
+    better: impl Fn(&T, &T) -> bool,
+) -> bool {
+    if list.len() == k && list.last().is_some_and(|worst| !better(&item, worst)) {
+        return false;
     }
-    let at = out.partition_point(|c| better(c, &candidate));
-    out.insert(at, candidate);
-    out.truncate(k);
+    let at = list.partition_point(|c| better(c, &item));
+    if list.get(at) == Some(&item) {
+        return false;
+    }
+    list.insert(at, item);
+    list.truncate(k);
+    true
 }
 
 /// What the transition choice needs to know about one candidate.
@@ -403,7 +836,9 @@ mod tests {
     }
 
     /// The definition, spelled out: filter, sort every parameter by distance, count strictly
-    /// closer gestures, sum weighted ranks, sort the scores.
+    /// closer gestures, sum weighted ranks, sort the scores. Rank-mode scores are ordered by
+    /// their exact value (Σ w10_p · rank_p over Σ_known w10_p, as fractions) and reported as the
+    /// f64 Σ w_p · rank_p · (Σ_all w / Σ_known w), summed in parameter order.
     fn brute_force(table: &Table, query: &Query<'_>) -> Vec<Candidate> {
         let n = table.duration_s.len();
         let used = |g: usize| query.used.get(g).copied().unwrap_or(false);
@@ -418,10 +853,12 @@ mod tests {
             .collect();
         let top = (RANK_LEVELS - 1) as f64;
         let grid = |v: f32| (f64::from(v).clamp(0.0, 1.0) * top).round();
-        let mut all: Vec<Candidate> = Vec::new();
+        // (candidate, exact score as numerator / denominator)
+        let mut all: Vec<(Candidate, u128, u128)> = Vec::new();
         for &g in &eligible {
             let mut sum = 0.0;
             let mut known = 0.0;
+            let (mut exact_sum, mut exact_known) = (0u128, 0u128);
             for (p, &weight) in WEIGHTS.iter().enumerate() {
                 let v = table.normalized[p][g];
                 if v.is_nan() {
@@ -439,27 +876,39 @@ mod tests {
                             .map(|x| (grid(x) - q).abs())
                             .collect();
                         distances.sort_by(f64::total_cmp);
-                        1.0 + distances.iter().filter(|&&d| d < mine).count() as f64
+                        let rank = 1 + distances.iter().filter(|&&d| d < mine).count();
+                        let weight_x10 = (weight * 10.0).round() as u128;
+                        exact_sum += weight_x10 * rank as u128;
+                        exact_known += weight_x10;
+                        rank as f64
                     }
                     MatchMode::Distance => (f64::from(v) - query.target[p]).abs(),
                 };
                 sum += weight * term;
             }
             if known > 0.0 {
-                all.push(Candidate {
+                let candidate = Candidate {
                     gesture: g as u32,
                     score: sum * (WEIGHTS.iter().sum::<f64>() / known),
                     used: used(g),
-                });
+                };
+                all.push((candidate, exact_sum, exact_known));
             }
         }
-        all.sort_by(|a, b| {
-            (a.used, a.score, a.gesture)
-                .partial_cmp(&(b.used, b.score, b.gesture))
-                .unwrap()
-        });
-        all.truncate(CANDIDATES);
-        all
+        all.sort_by(
+            |(a, a_sum, a_known), (b, b_sum, b_known)| match query.mode {
+                MatchMode::Rank => {
+                    (a.used, a_sum * b_known, a.gesture).cmp(&(b.used, b_sum * a_known, b.gesture))
+                }
+                MatchMode::Distance => (a.used, a.score, a.gesture)
+                    .partial_cmp(&(b.used, b.score, b.gesture))
+                    .unwrap(),
+            },
+        );
+        all.into_iter()
+            .take(CANDIDATES)
+            .map(|(candidate, _, _)| candidate)
+            .collect()
     }
 
     fn value() -> impl Strategy<Value = f32> {
@@ -471,11 +920,23 @@ mod tests {
         ]
     }
 
+    /// Durations around the filter's edges too: 0.2 s as f32 is above 0.2 as f64, its
+    /// predecessor below; NaN passes no filter.
+    fn duration() -> impl Strategy<Value = f32> {
+        prop_oneof![
+            6 => 0.1f32..2.0,
+            2 => (0u32..6).prop_map(|k| 0.5 + k as f32 * 0.25),
+            1 => Just(0.2f32),
+            1 => Just(f32::from_bits(0.2f32.to_bits() - 1)),
+            1 => Just(f32::NAN),
+        ]
+    }
+
     fn table(max: usize) -> impl Strategy<Value = Table> {
         (1..max).prop_flat_map(|n| {
             (
                 proptest::array::uniform5(proptest::collection::vec(value(), n)),
-                proptest::collection::vec(0.1f32..2.0, n),
+                proptest::collection::vec(duration(), n),
                 proptest::collection::vec(0u32..3, n),
             )
                 .prop_map(|(normalized, duration_s, speaker)| Table {
@@ -487,20 +948,36 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(300))]
+        #![proptest_config(ProptestConfig::with_cases(1000))]
 
         #[test]
         fn search_equals_brute_force(
-            table in table(60),
-            target in proptest::array::uniform5(0.0f64..=1.0),
-            max_duration_s in 0.1f64..2.5,
+            table in table(90),
+            target in proptest::array::uniform5(prop_oneof![
+                3 => 0.0f64..=1.0,
+                // On the grid or half-way between two levels: equal distances on both sides.
+                1 => (0u32..=2046).prop_map(|k| f64::from(k) / 2.0 / 1023.0),
+            ]),
+            max_duration_s in prop_oneof![
+                3 => 0.1f64..2.5,
+                1 => (0u32..6).prop_map(|k| f64::from(0.5 + k as f32 * 0.25)),
+                1 => Just(f64::from(0.2f32)),
+            ],
             speaker in proptest::option::of(0u32..3),
             used_seed in any::<u64>(),
+            used_density in 0u32..4,
             no_repeat in any::<bool>(),
             distance in any::<bool>(),
+            block_len in 1usize..12,
         ) {
             let n = table.duration_s.len();
-            let used: Vec<bool> = (0..n).map(|g| (used_seed >> (g % 64)) & 1 == 1).collect();
+            // None used (an empty slice), a few, or most of them.
+            let used: Vec<bool> = match used_density {
+                0 => Vec::new(),
+                1 => (0..n).map(|g| (used_seed >> (g % 64)) & 7 == 0).collect(),
+                2 => (0..n).map(|g| (used_seed >> (g % 64)) & 1 == 1).collect(),
+                _ => (0..n).map(|g| (used_seed >> (g % 64)) & 7 != 0).collect(),
+            };
             let query = Query {
                 target,
                 max_duration_s,
@@ -511,17 +988,91 @@ mod tests {
             };
             let mut matcher = Matcher::new(n);
             let mut found = Vec::new();
+            let expected = brute_force(&table, &query);
+            let index = RankIndex::with_block_len(&table.columns(), block_len);
+            matcher.candidates(&table.columns(), &index, &query, &mut found);
+            prop_assert_eq!(&found, &expected);
+            // The default block length (one block here), and a reused matcher.
             let index = RankIndex::new(&table.columns());
             matcher.candidates(&table.columns(), &index, &query, &mut found);
-            let expected = brute_force(&table, &query);
-            prop_assert_eq!(found.len(), expected.len());
-            for (f, e) in found.iter().zip(&expected) {
-                prop_assert_eq!(f.gesture, e.gesture);
-                prop_assert!((f.score - e.score).abs() < 1e-9, "{} vs {}", f.score, e.score);
-            }
+            prop_assert_eq!(&found, &expected);
         }
     }
 
+    /// A table of identical strokes but for the duration, in descending order of score as the
+    /// duration grows: every stroke of the scan beats the ones before it.
+    #[test]
+    fn scores_improving_with_duration_still_give_the_best() {
+        // One grid level per stroke: 1000 strokes over 1024 levels.
+        let n = 1000;
+        let value = |g: usize| g as f32 / (n - 1) as f32;
+        let table = Table {
+            normalized: std::array::from_fn(|p| {
+                (0..n)
+                    .map(|g| if p == 4 { f32::NAN } else { value(g) })
+                    .collect()
+            }),
+            duration_s: (0..n).map(|g| 0.3 + g as f32 / n as f32).collect(),
+            speaker: vec![0; n],
+        };
+        let query = Query {
+            target: [1.0; 5],
+            max_duration_s: 2.0,
+            speaker: None,
+            used: &[],
+            no_repeat: false,
+            mode: MatchMode::Rank,
+        };
+        let index = RankIndex::new(&table.columns());
+        let mut out = Vec::new();
+        Matcher::new(n).candidates(&table.columns(), &index, &query, &mut out);
+        assert_eq!(out, brute_force(&table, &query));
+        assert_eq!(out[0].gesture as usize, n - 1);
+    }
+
+    #[test]
+    fn exact_ties_across_known_sets_order_by_row() {
+        // Rows 0 and 1 both come third in their only known parameter (acceleration, velocity):
+        // both scores are exactly 3 · Σw = 14.4, though the reported f64 values differ by an ulp
+        // (14.4 and 14.399999999999999). Rows 2–5 share rank 1.
+        let nan = f32::NAN;
+        let table = Table {
+            normalized: [
+                vec![nan, 0.9, nan, nan, 0.5, 0.5],
+                vec![0.9, nan, 0.5, 0.5, nan, nan],
+                vec![nan; 6],
+                vec![nan; 6],
+                vec![nan; 6],
+            ],
+            duration_s: vec![1.0; 6],
+            speaker: vec![0; 6],
+        };
+        let query = Query {
+            target: [0.5; 5],
+            max_duration_s: 2.0,
+            speaker: None,
+            used: &[],
+            no_repeat: false,
+            mode: MatchMode::Rank,
+        };
+        let index = RankIndex::new(&table.columns());
+        let mut out = Vec::new();
+        Matcher::new(6).candidates(&table.columns(), &index, &query, &mut out);
+        assert_eq!(
+            out.iter().map(|c| c.gesture).collect::<Vec<_>>(),
+            [2, 3, 4, 5, 0, 1]
+        );
+        assert_eq!(out[4].score, 14.4);
+        assert_eq!(out[5].score, 14.399999999999999);
+        assert_eq!(out, brute_force(&table, &query));
+    }
+
+    #[test]
+    fn the_integer_weights_are_the_weights() {
+        for (w, w10) in WEIGHTS.iter().zip(WEIGHTS_X10) {
+            assert_eq!(f64::from(w10) / 10.0, *w);
+        }
+    }
     #[test]
     fn ties_share_the_lower_rank() {
         // Three strokes: two equally close to the target, one farther.
