@@ -150,27 +150,29 @@ const RENORMALISATION: [f64; 32] = {
     table
 };
 
-/// One stroke's five grid levels ([`UNKNOWN_LEVEL`] where unknown) and its known weight
-/// `Σ_known w10_p`, in one word: the scoring loop reads one load per stroke.
+/// One stroke's grid levels ([`UNKNOWN_LEVEL`] where unknown) and its known weight
+/// `Σ_known w10_p`, in one word: the scoring loop reads one load per stroke. Slot k holds the
+/// level of parameter `RankIndex::parameters[k]`; slots past those hold [`UNKNOWN_LEVEL`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct PackedStroke(u64);
 
 impl PackedStroke {
-    fn new(levels: [usize; 5]) -> Self {
+    fn new(levels: [usize; 5], parameters: &[usize]) -> Self {
         let mut word = 0;
         let mut known_weight = 0;
-        for (p, &l) in levels.iter().enumerate() {
+        for (k, &l) in levels.iter().enumerate() {
             debug_assert!(l <= UNKNOWN_LEVEL);
-            word |= (l as u64) << (p as u32 * LEVEL_BITS);
+            word |= (l as u64) << (k as u32 * LEVEL_BITS);
             if l != UNKNOWN_LEVEL {
-                known_weight += u64::from(WEIGHTS_X10[p]);
+                known_weight += u64::from(WEIGHTS_X10[parameters[k]]);
             }
         }
         Self(word | known_weight << KNOWN_WEIGHT_SHIFT)
     }
 
-    fn level(self, p: usize) -> usize {
-        ((self.0 >> (p as u32 * LEVEL_BITS)) & LEVEL_MASK) as usize
+    /// The level in slot `k`.
+    fn level(self, k: usize) -> usize {
+        ((self.0 >> (k as u32 * LEVEL_BITS)) & LEVEL_MASK) as usize
     }
 
     /// `Σ_known w10_p`, below [`KNOWN_WEIGHT_SLOTS`].
@@ -198,10 +200,14 @@ pub struct RankIndex {
     speakers: Vec<u32>,
     /// Grid levels and known weight of each position.
     strokes: Vec<PackedStroke>,
+    /// The parameters some stroke knows, ascending: the slots of a [`PackedStroke`] and of the
+    /// per-query tables. A parameter the whole table lacks (hand opening, without finger
+    /// capture) then costs nothing per stroke.
+    parameters: Vec<usize>,
     /// Distance between two stored cumulative counts, in positions.
     block_len: usize,
-    /// `prefix_counts[b * 5 + p][l]`: positions before `min(b · block_len, len)` whose parameter p
-    /// sits on level l.
+    /// `prefix_counts[b * 5 + k][l]`: positions before `min(b · block_len, len)` whose slot k
+    /// holds level l.
     prefix_counts: Vec<[u32; RANK_LEVELS]>,
     /// The distinct known weights of the strokes, ascending.
     known_weights: Vec<usize>,
@@ -247,9 +253,17 @@ impl RankIndex {
         // Stable: equal durations keep row order (not needed for the result, which orders ties
         // by row anyway, but it keeps the index reproducible).
         order.sort_by(|&a, &b| table.duration_s[a].total_cmp(&table.duration_s[b]));
+        let parameters: Vec<usize> = (0..5)
+            .filter(|&p| order.iter().any(|&g| level_of(p, g) != UNKNOWN_LEVEL))
+            .collect();
         let strokes: Vec<PackedStroke> = order
             .iter()
-            .map(|&g| PackedStroke::new(std::array::from_fn(|p| level_of(p, g))))
+            .map(|&g| {
+                let levels = std::array::from_fn(|k| {
+                    parameters.get(k).map_or(UNKNOWN_LEVEL, |&p| level_of(p, g))
+                });
+                PackedStroke::new(levels, &parameters)
+            })
             .collect();
 
         let boundaries = strokes.len().div_ceil(block_len) + 1;
@@ -277,6 +291,7 @@ impl RankIndex {
             rows: order.iter().map(|&g| g as u32).collect(),
             speakers: order.iter().map(|&g| table.speaker[g]).collect(),
             strokes,
+            parameters,
             block_len,
             prefix_counts,
             known_weights,
@@ -385,9 +400,9 @@ fn count_stroke(stroke: PackedStroke, delta: u32, histograms: &mut [LevelTable; 
 /// Scratch space for searches, sized once and reused by every query.
 #[derive(Debug)]
 pub struct Matcher {
-    /// Per parameter, how many filtered strokes sit on each grid level.
+    /// Per slot of the index (parameter), how many filtered strokes sit on each grid level.
     histograms: Box<[LevelTable; 5]>,
-    /// Per parameter, `w10_p · rank_p` of each grid level (0 for [`UNKNOWN_LEVEL`]).
+    /// Per slot, `w10_p · rank_p` of each grid level (0 for [`UNKNOWN_LEVEL`]).
     weighted_ranks: Box<[LevelTable; 5]>,
     /// The filtered positions of a query that filters by more than duration.
     eligible: Vec<u32>,
@@ -442,7 +457,7 @@ impl Matcher {
             // The filtered strokes are the range: counts from the stored prefixes, one
             // sequential scoring pass.
             index.count_range(range.clone(), &mut self.histograms);
-            self.rank_tables(query);
+            self.rank_tables(index, query);
             let strokes = || {
                 range
                     .clone()
@@ -469,7 +484,7 @@ impl Matcher {
             for &i in &self.eligible {
                 count_stroke(index.strokes[i as usize], 1, &mut self.histograms);
             }
-            self.rank_tables(query);
+            self.rank_tables(index, query);
             let positions = || {
                 self.eligible
                     .iter()
@@ -492,7 +507,7 @@ impl Matcher {
                 .take(CANDIDATES)
                 .map(|s| Candidate {
                     gesture: s.row,
-                    score: self.reported_score(index.strokes[s.position as usize]),
+                    score: self.reported_score(index, index.strokes[s.position as usize]),
                     used: is_used(query.used, s.row as usize),
                 }),
         );
@@ -500,9 +515,9 @@ impl Matcher {
 
     /// `weighted_ranks` from `histograms`; parameters no filtered stroke knows are skipped (no
     /// stroke looks them up).
-    fn rank_tables(&mut self, query: &Query<'_>) {
-        let parameters = self.histograms.iter().zip(self.weighted_ranks.iter_mut());
-        for (p, (histogram, table)) in parameters.enumerate() {
+    fn rank_tables(&mut self, index: &RankIndex, query: &Query<'_>) {
+        let slots = self.histograms.iter().zip(self.weighted_ranks.iter_mut());
+        for ((histogram, table), &p) in slots.zip(&index.parameters) {
             let histogram = &histogram[..RANK_LEVELS];
             if histogram.iter().all(|&c| c == 0) {
                 continue;
@@ -517,16 +532,16 @@ impl Matcher {
 
     /// The score a candidate reports: Σ_known w_p · rank_p · (Σ_all w / Σ_known w) in f64,
     /// summed in parameter order (the exact integer score decides the order; this is its value).
-    fn reported_score(&self, stroke: PackedStroke) -> f64 {
+    fn reported_score(&self, index: &RankIndex, stroke: PackedStroke) -> f64 {
         let mut sum = 0.0;
         let mut known = 0;
-        for p in 0..5 {
-            let l = stroke.level(p);
+        for (k, &p) in index.parameters.iter().enumerate() {
+            let l = stroke.level(k);
             if l == UNKNOWN_LEVEL {
                 continue;
             }
             known |= 1 << p;
-            sum += WEIGHTS[p] * f64::from(self.weighted_ranks[p][l] / WEIGHTS_X10[p]);
+            sum += WEIGHTS[p] * f64::from(self.weighted_ranks[k][l] / WEIGHTS_X10[p]);
         }
         sum * RENORMALISATION[known]
     }
@@ -595,9 +610,26 @@ impl BestStrokes {
         strokes: impl Iterator<Item = (usize, PackedStroke)>,
         used: &[bool],
     ) {
+        // A loop per number of slots, so that unused slots cost nothing (they would add 0).
+        match index.parameters.len() {
+            5 => self.offer_slots::<5>(weighted_ranks, index, strokes, used),
+            4 => self.offer_slots::<4>(weighted_ranks, index, strokes, used),
+            3 => self.offer_slots::<3>(weighted_ranks, index, strokes, used),
+            2 => self.offer_slots::<2>(weighted_ranks, index, strokes, used),
+            _ => self.offer_slots::<1>(weighted_ranks, index, strokes, used),
+        }
+    }
+
+    fn offer_slots<const SLOTS: usize>(
+        &mut self,
+        weighted_ranks: &[LevelTable; 5],
+        index: &RankIndex,
+        strokes: impl Iterator<Item = (usize, PackedStroke)>,
+        used: &[bool],
+    ) {
         for (position, stroke) in strokes {
-            let sum = (0..5)
-                .map(|p| weighted_ranks[p][stroke.level(p)])
+            let sum = (0..SLOTS)
+                .map(|k| weighted_ranks[k][stroke.level(k)])
                 .sum::<u32>();
             let known_weight = stroke.known_weight();
             if sum <= self.admit[known_weight] {
@@ -936,13 +968,22 @@ mod tests {
         (1..max).prop_flat_map(|n| {
             (
                 proptest::array::uniform5(proptest::collection::vec(value(), n)),
+                // Parameters the whole table lacks (as the shipped one lacks hand opening).
+                proptest::array::uniform5(proptest::bool::weighted(0.2)),
                 proptest::collection::vec(duration(), n),
                 proptest::collection::vec(0u32..3, n),
             )
-                .prop_map(|(normalized, duration_s, speaker)| Table {
-                    normalized,
-                    duration_s,
-                    speaker,
+                .prop_map(|(mut normalized, lacking, duration_s, speaker)| {
+                    for (column, lacking) in normalized.iter_mut().zip(lacking) {
+                        if lacking {
+                            column.fill(f32::NAN);
+                        }
+                    }
+                    Table {
+                        normalized,
+                        duration_s,
+                        speaker,
+                    }
                 })
         })
     }
