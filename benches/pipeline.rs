@@ -1,6 +1,6 @@
 //! Matching and the whole pipeline: one rank query on tables of 23,700 and 1,000,000 strokes
-//! (synthetic parameters), and `Engine::run` on 60 s and 300 s of speech with the default
-//! database and model. Run with `cargo bench --bench pipeline`.
+//! (synthetic parameters; also with a speaker filter on 23,700), and `Engine::run` on 60 s and
+//! 300 s of speech with the default database and model. Run with `cargo bench --bench pipeline`.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -39,7 +39,9 @@ fn table(n: usize) -> Table {
 
 fn query(c: &mut Criterion) {
     let mut group = c.benchmark_group("rank_query");
-    for n in [23_700usize, 1_000_000] {
+    // The speaker filter (every stroke is speaker 0, so the result is the same) takes the path
+    // that filters stroke by stroke instead of counting from the index's stored prefixes.
+    for (n, speaker) in [(23_700usize, None), (1_000_000, None), (23_700, Some(0))] {
         let t = table(n);
         let columns = StrokeColumns {
             normalized: std::array::from_fn(|p| t.normalized[p].as_slice()),
@@ -51,14 +53,18 @@ fn query(c: &mut Criterion) {
         let mut matcher = Matcher::new(n);
         let mut out = Vec::new();
         let mut k = 0u32;
-        group.bench_function(format!("{n}_strokes"), |b| {
+        let name = match speaker {
+            None => format!("{n}_strokes"),
+            Some(_) => format!("{n}_strokes_speaker_filter"),
+        };
+        group.bench_function(name, |b| {
             b.iter(|| {
                 k = k.wrapping_add(1);
                 let q = (k % 97) as f64 / 97.0;
                 let query = Query {
                     target: [q, 1.0 - q, 0.5, q * 0.5, 0.5],
                     max_duration_s: 1.2,
-                    speaker: None,
+                    speaker,
                     used: &used,
                     no_repeat: false,
                     mode: MatchMode::Rank,
