@@ -386,7 +386,7 @@ impl PitchTracker {
             f0_hz: vec![0.0; n_frames],
         };
         let sanitized: Vec<f32>;
-        let samples = if samples.iter().all(|s| s.is_finite()) {
+        let samples = if samples.par_iter().all(|s| s.is_finite()) {
             samples
         } else {
             sanitized = samples
@@ -685,24 +685,30 @@ impl PitchTracker {
 
         let mut delta = vec![0.0f64; n_frames * width];
         let mut psi = vec![0u32; n_frames * width];
-        for (i, summary) in summaries.iter().enumerate() {
-            let unvoiced = if s.silence_threshold <= 0.0 {
-                0.0
-            } else {
-                2.0 - summary.intensity / (s.silence_threshold / (1.0 + s.voicing_threshold))
-            };
-            let unvoiced = s.voicing_threshold + if unvoiced > 0.0 { unvoiced } else { 0.0 };
-            for (d, c) in delta[i * width..i * width + summary.count]
-                .iter_mut()
-                .zip(&candidates[i * width..])
-            {
-                *d = if voiced(c.frequency) {
-                    c.strength - s.octave_cost * log2(ceiling / c.frequency)
+        // The local scores are independent per frame; only the recursion below is sequential.
+        delta
+            .par_chunks_mut(width)
+            .zip(summaries.par_iter())
+            .zip(candidates.par_chunks(width))
+            .with_min_len(256)
+            .for_each(|((frame_delta, summary), frame_candidates)| {
+                let unvoiced = if s.silence_threshold <= 0.0 {
+                    0.0
                 } else {
-                    unvoiced
+                    2.0 - summary.intensity / (s.silence_threshold / (1.0 + s.voicing_threshold))
                 };
-            }
-        }
+                let unvoiced = s.voicing_threshold + if unvoiced > 0.0 { unvoiced } else { 0.0 };
+                for (d, c) in frame_delta[..summary.count]
+                    .iter_mut()
+                    .zip(frame_candidates)
+                {
+                    *d = if voiced(c.frequency) {
+                        c.strength - s.octave_cost * log2(ceiling / c.frequency)
+                    } else {
+                        unvoiced
+                    };
+                }
+            });
 
         // ln f of every voiced candidate, once: the octave-jump cost is |log2(f1/f2)|, taken as
         // |ln f1 − ln f2|·log2 e (equal to rounding, and no logarithm per candidate pair).
@@ -854,23 +860,59 @@ fn log2(x: f64) -> f64 {
 }
 
 /// `max |x − mean(x)|` over the clip, the reference for the silence threshold.
+///
+/// The mean is a compensated sum (Praat averages in extended precision), taken per block of
+/// [`SUM_BLOCK`] samples in parallel and the block sums then added in order, so the result does
+/// not depend on the number of threads.
 fn global_peak(samples: &[f32]) -> f64 {
-    // Compensated sum: Praat averages in extended precision.
-    let (mut sum, mut compensation) = (0.0f64, 0.0f64);
-    for &s in samples {
-        let v = f64::from(s);
-        let t = sum + v;
-        compensation += if sum.abs() >= v.abs() {
-            (sum - t) + v
-        } else {
-            (v - t) + sum
-        };
-        sum = t;
+    let blocks: Vec<(f64, f64)> = samples
+        .par_chunks(SUM_BLOCK)
+        .map(|block| {
+            let mut sum = CompensatedSum::default();
+            block.iter().for_each(|&s| sum.add(f64::from(s)));
+            (sum.sum, sum.compensation)
+        })
+        .collect();
+    let mut total = CompensatedSum::default();
+    for (sum, compensation) in blocks {
+        total.add(sum);
+        total.add(compensation);
     }
-    let mean = (sum + compensation) / samples.len() as f64;
+    let mean = total.value() / samples.len() as f64;
     samples
-        .iter()
-        .fold(0.0f64, |peak, &s| peak.max((f64::from(s) - mean).abs()))
+        .par_chunks(SUM_BLOCK)
+        .map(|block| {
+            block
+                .iter()
+                .fold(0.0f64, |peak, &s| peak.max((f64::from(s) - mean).abs()))
+        })
+        .reduce(|| 0.0, f64::max)
+}
+
+/// Samples per block of [`global_peak`]'s parallel passes.
+const SUM_BLOCK: usize = 1 << 16;
+
+/// Neumaier's compensated summation.
+#[derive(Debug, Default, Clone, Copy)]
+struct CompensatedSum {
+    sum: f64,
+    compensation: f64,
+}
+
+impl CompensatedSum {
+    fn add(&mut self, v: f64) {
+        let t = self.sum + v;
+        self.compensation += if self.sum.abs() >= v.abs() {
+            (self.sum - t) + v
+        } else {
+            (v - t) + self.sum
+        };
+        self.sum = t;
+    }
+
+    fn value(self) -> f64 {
+        self.sum + self.compensation
+    }
 }
 
 /// Praat ≤ 6.4.22's `NUM_interpolate_sinc` (spec §A.6): `y` is a 1-based array seen through a
@@ -928,93 +970,128 @@ fn interpolate_sinc(y: &[f64], x: f64, max_depth: usize) -> f64 {
 /// both sides since d_left + d_right = 1).
 ///
 /// This is the hot loop of the tracker (Brent evaluates it ~40 times per frame), written for
-/// speed without changing the result beyond rounding: four lanes per side advance their window
-/// cosines by rotation from the farthest sample (angle π − step), so there is no `cos` per term
-/// and no long dependency chain, and each lane keeps one sign because m steps by 4.
+/// speed without changing the result beyond rounding. Eight lanes, four per side (lane k on
+/// the samples k, k + 4, … from that side's farthest, so each lane keeps one sign), run in one
+/// loop as plain arrays that the compiler keeps in vector registers:
+/// - the window cosines step by the Chebyshev recurrence `cos(θ − 4h) = 2·cos(4h)·cos θ −
+///   cos(θ + 4h)` from the farthest sample (angle π − h), one multiplication per term instead
+///   of a `cos`;
+/// - each lane sums its terms `a/u` as one fraction, `n/p + a/u = (n·u + a·p)/(p·u)`, divided
+///   out every [`FRACTION_TERMS`] terms: a division per term is what bounded the direct form.
 fn sinc_sum(left: &[f64], right: &[f64], d_left: f64, d_right: f64, sin_pi_d: f64) -> f64 {
     let depth = left.len();
     debug_assert_eq!(depth, right.len());
     if depth == 0 {
         return 0.0;
     }
-    let mut l = SideLanes::new(d_left, depth);
-    let mut chunks = left.chunks_exact(4);
-    for chunk in chunks.by_ref() {
-        l.add([chunk[0], chunk[1], chunk[2], chunk[3]]);
+    let mut lanes = Lanes::new(d_left, d_right, depth);
+    let mut left_chunks = left.chunks_exact(4);
+    let mut right_chunks = right.rchunks_exact(4);
+    let mut open = 0;
+    for (l, r) in left_chunks.by_ref().zip(right_chunks.by_ref()) {
+        lanes.add(&[l[0], l[1], l[2], l[3], r[3], r[2], r[1], r[0]]);
+        open += 1;
+        if open == FRACTION_TERMS {
+            lanes.settle();
+            open = 0;
+        }
     }
-    l.finish(chunks.remainder().iter());
-    let mut r = SideLanes::new(d_right, depth);
-    let mut chunks = right.rchunks_exact(4);
-    for chunk in chunks.by_ref() {
-        r.add([chunk[3], chunk[2], chunk[1], chunk[0]]);
+    lanes.settle();
+    // The nearest samples, fewer than four per side, continue lanes 0… and 4….
+    for (k, &v) in left_chunks.remainder().iter().enumerate() {
+        lanes.add_one(k, v);
     }
-    r.finish(chunks.remainder().iter().rev());
+    for (k, &v) in right_chunks.remainder().iter().rev().enumerate() {
+        lanes.add_one(4 + k, v);
+    }
     let sign_far = if (depth - 1).is_multiple_of(2) {
         1.0
     } else {
         -1.0
     };
-    sign_far * (l.alternating_sum() + r.alternating_sum()) * (0.5 * sin_pi_d) / PI
+    sign_far * lanes.alternating_sum() * (0.5 * sin_pi_d) / PI
 }
 
-/// Four lanes of one side of [`sinc_sum`], lane k on the samples k, k + 4, … counted from the
-/// farthest: partial sums, window cosines and sines, distances, and the rotation by 4 steps.
-struct SideLanes {
-    acc: [f64; 4],
-    c: [f64; 4],
-    s: [f64; 4],
-    u: [f64; 4],
-    c4: f64,
-    s4: f64,
+/// Terms per lane summed as one fraction before its single division. The denominator is a
+/// product of that many distances, each below depth + 1, so 16 keeps it far inside f64 range
+/// for any depth below 10^19 (70^16 ≈ 3e29).
+const FRACTION_TERMS: usize = 16;
+
+/// The eight lanes of [`sinc_sum`] (0–3 left, 4–7 right): settled sums, open fractions
+/// `num / den`, the window cosines of each lane's next sample and of the one four before it,
+/// the distances, and each side's recurrence factor.
+struct Lanes {
+    acc: [f64; 8],
+    num: [f64; 8],
+    den: [f64; 8],
+    cos_next: [f64; 8],
+    cos_prev: [f64; 8],
+    u: [f64; 8],
+    twice_cos_4h: [f64; 8],
 }
 
-impl SideLanes {
-    fn new(d: f64, depth: usize) -> Self {
-        let (step_s, step_c) = (PI / (d + depth as f64)).sin_cos();
-        let (mut c, mut s) = ([0.0f64; 4], [0.0f64; 4]);
-        // The farthest sample sits at angle π − step; each nearer one a step (rotation by −step)
-        // lower.
-        (c[0], s[0]) = (-step_c, step_s);
-        for k in 1..4 {
-            c[k] = c[k - 1] * step_c + s[k - 1] * step_s;
-            s[k] = s[k - 1] * step_c - c[k - 1] * step_s;
+impl Lanes {
+    fn new(d_left: f64, d_right: f64, depth: usize) -> Self {
+        let mut lanes = Self {
+            acc: [0.0; 8],
+            num: [0.0; 8],
+            den: [1.0; 8],
+            cos_next: [0.0; 8],
+            cos_prev: [0.0; 8],
+            u: [0.0; 8],
+            twice_cos_4h: [0.0; 8],
+        };
+        for (side, d) in [(0, d_left), (4, d_right)] {
+            // Sample j from the farthest sits at angle π − (j + 1)·h; the four before sample 0
+            // lie past π, where the window continues by symmetry: cos(π ± m·h) = −cos(m·h).
+            let cos_h = (PI / (d + depth as f64)).cos();
+            let cos_2h = 2.0 * cos_h * cos_h - 1.0;
+            let cos_3h = cos_h * (2.0 * cos_2h - 1.0);
+            let cos_4h = 2.0 * cos_2h * cos_2h - 1.0;
+            let u0 = d + (depth - 1) as f64;
+            let lane = side..side + 4;
+            lanes.cos_next[lane.clone()].copy_from_slice(&[-cos_h, -cos_2h, -cos_3h, -cos_4h]);
+            lanes.cos_prev[lane.clone()].copy_from_slice(&[-cos_3h, -cos_2h, -cos_h, -1.0]);
+            lanes.u[lane.clone()].copy_from_slice(&[u0, u0 - 1.0, u0 - 2.0, u0 - 3.0]);
+            lanes.twice_cos_4h[lane].fill(2.0 * cos_4h);
         }
-        let (c2, s2) = (step_c * step_c - step_s * step_s, 2.0 * step_s * step_c);
-        let u0 = d + (depth - 1) as f64;
-        Self {
-            acc: [0.0; 4],
-            c,
-            s,
-            u: [u0, u0 - 1.0, u0 - 2.0, u0 - 3.0],
-            c4: c2 * c2 - s2 * s2,
-            s4: 2.0 * s2 * c2,
-        }
+        lanes
     }
 
-    /// Adds the next four samples (farthest first), one per lane, and moves every lane four
-    /// samples nearer.
+    /// Adds the next sample of every lane and moves every lane four samples nearer.
     #[inline(always)]
-    #[allow(clippy::needless_range_loop)] // lane k of five arrays: indexing reads clearest
-    fn add(&mut self, v: [f64; 4]) {
-        for k in 0..4 {
-            self.acc[k] += v[k] * (1.0 + self.c[k]) / self.u[k];
-            let next_c = self.c[k] * self.c4 + self.s[k] * self.s4;
-            self.s[k] = self.s[k] * self.c4 - self.c[k] * self.s4;
-            self.c[k] = next_c;
+    #[allow(clippy::needless_range_loop)] // lane k of seven arrays: indexing reads clearest
+    fn add(&mut self, v: &[f64; 8]) {
+        for k in 0..8 {
+            let a = v[k] * (1.0 + self.cos_next[k]);
+            self.num[k] = self.num[k] * self.u[k] + a * self.den[k];
+            self.den[k] *= self.u[k];
+            let cos = self.twice_cos_4h[k] * self.cos_next[k] - self.cos_prev[k];
+            self.cos_prev[k] = self.cos_next[k];
+            self.cos_next[k] = cos;
             self.u[k] -= 4.0;
         }
     }
 
-    /// Adds the last (fewer than four) samples.
-    fn finish<'a>(&mut self, rest: impl Iterator<Item = &'a f64>) {
-        for (k, &v) in rest.enumerate() {
-            self.acc[k] += v * (1.0 + self.c[k]) / self.u[k];
+    /// Divides out the open fractions.
+    #[inline(always)]
+    fn settle(&mut self) {
+        for k in 0..8 {
+            self.acc[k] += self.num[k] / self.den[k];
         }
+        self.num = [0.0; 8];
+        self.den = [1.0; 8];
     }
 
-    /// Σ (−1)^k acc[k]: the lanes' signs relative to the farthest sample.
+    /// Adds one sample to lane `k` directly (after the last settle).
+    fn add_one(&mut self, k: usize, v: f64) {
+        self.acc[k] += v * (1.0 + self.cos_next[k]) / self.u[k];
+    }
+
+    /// Σ (−1)^k acc[k] per side: the lanes' signs relative to their side's farthest sample.
     fn alternating_sum(&self) -> f64 {
-        (self.acc[0] - self.acc[1]) + (self.acc[2] - self.acc[3])
+        let a = &self.acc;
+        ((a[0] - a[1]) + (a[2] - a[3])) + ((a[4] - a[5]) + (a[6] - a[7]))
     }
 }
 
@@ -1442,7 +1519,22 @@ mod tests {
     }
 
     #[test]
-    fn rotated_sinc_interpolation_matches_the_term_by_term_formula() {
+    fn the_global_peak_uses_the_exact_mean_across_blocks() {
+        // 16-bit PCM values (multiples of 2^-15) over several sum blocks with a large DC
+        // offset: their exact sum is an integer count of 2^-15, so the mean is known exactly.
+        let codes: Vec<i64> = (0..5 * SUM_BLOCK as i64 + 123)
+            .map(|i| 20_000 + (i * 7919 % 12_001) - 6_000)
+            .collect();
+        let samples: Vec<f32> = codes.iter().map(|&c| c as f32 / 32768.0).collect();
+        let mean = codes.iter().sum::<i64>() as f64 / codes.len() as f64 / 32768.0;
+        let expected = samples
+            .iter()
+            .fold(0.0f64, |m, &s| m.max((f64::from(s) - mean).abs()));
+        assert_eq!(global_peak(&samples), expected);
+    }
+
+    #[test]
+    fn fast_sinc_interpolation_matches_the_term_by_term_formula() {
         let y: Vec<f64> = noise(639, 11).into_iter().map(f64::from).collect();
         for &x in &[40.25, 100.5, 320.0001, 333.7, 500.999, 600.3] {
             for depth in [30, 70, 700] {
