@@ -379,11 +379,16 @@ impl<D: AsRef<[u8]>> Engine<D> {
             });
         }
 
-        // Features of every slot's window, then the model's predictions.
+        // Features of every slot's window, then the model's predictions. The windows start on
+        // the 10 ms frame grid so that overlapping windows share their frame analysis
+        // (architecture.md §1); the Schedule reports the window as analysed.
         let windows: Vec<SampleRange> = timing
             .slots
             .iter()
-            .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len()))
+            .map(|s| {
+                SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len())
+                    .on_frame_grid()
+            })
             .collect();
         let features = self.extractor.extract_segments(clip.samples(), &windows);
         let predictions = self.model.predict(&features);
@@ -495,7 +500,14 @@ impl<D: AsRef<[u8]>> Engine<D> {
             .iter()
             .zip(&phases)
             .enumerate()
-            .map(|(index, (c, phase))| self.scheduled(index, c, phase, &timing.slots[c.slot]))
+            .map(|(index, (c, phase))| {
+                let slot = &timing.slots[c.slot];
+                let window = Interval {
+                    start_s: windows[c.slot].start as f64 / f64::from(ANALYSIS_RATE_HZ),
+                    end_s: slot.window.end_s,
+                };
+                self.scheduled(index, c, phase, slot, window)
+            })
             .collect::<Result<_, _>>()?;
         let schedule = Schedule {
             schema: schedule::SCHEMA,
@@ -604,6 +616,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         c: &ChosenStroke,
         phase: &synth::Phases,
         slot: &timing::GestureSlot,
+        window: Interval,
     ) -> Result<ScheduledGesture, PipelineError> {
         let entry = self
             .db
@@ -612,7 +625,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         Ok(ScheduledGesture {
             index,
             pitch_peak_s: slot.pitch_peak_s,
-            window: slot.window,
+            window,
             preparation: Preparation {
                 start_s: phase.preparation.start_s.max(0.0),
                 end_s: phase.preparation.end_s,

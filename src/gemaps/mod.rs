@@ -20,6 +20,8 @@ pub mod names;
 #[allow(clippy::needless_range_loop)]
 mod pitch;
 #[allow(clippy::needless_range_loop)]
+mod shared;
+#[allow(clippy::needless_range_loop)]
 mod spectral;
 #[allow(clippy::needless_range_loop)]
 mod voice;
@@ -161,6 +163,18 @@ impl SampleRange {
         })
     }
 
+    /// The range with its start moved to the nearest multiple of 10 ms (160 samples; halfway
+    /// rounds up), not past its end. Segments starting there share their frames with the
+    /// clip's frames, which [`Extractor::extract_segments`] exploits.
+    pub fn on_frame_grid(self) -> Self {
+        let hop = framing::HOP;
+        let start = ((self.start + hop / 2) / hop * hop).min(self.end);
+        Self {
+            start,
+            end: self.end,
+        }
+    }
+
     /// Number of samples.
     pub fn len(&self) -> usize {
         self.end.saturating_sub(self.start)
@@ -273,10 +287,18 @@ impl Extractor {
         self.functionals(&raw)
     }
 
-    /// The functionals of each segment of `clip`, each a fresh analysis of just its samples,
-    /// computed in parallel. Ranges are clipped to the clip; what is left of a range shorter
-    /// than [`MIN_SAMPLES`] gives a row of NaN.
+    /// The functionals of each segment of `clip`, each the result of a fresh analysis of just
+    /// its samples, computed in parallel. Ranges are clipped to the clip; what is left of a range
+    /// shorter than [`MIN_SAMPLES`] gives a row of NaN. Segments that start on the clip's 10 ms
+    /// frame grid (see [`SampleRange::on_frame_grid`]) share the work on the frames they have in
+    /// common, with results identical to [`extract_segments_fresh`](Self::extract_segments_fresh).
     pub fn extract_segments(&self, clip: &[f32], segments: &[SampleRange]) -> Vec<Vec<f64>> {
+        self.extract_segments_shared(clip, segments)
+    }
+
+    /// [`extract_segments`](Self::extract_segments) with every segment analysed on its own
+    /// (the reference the shared analysis is tested against).
+    pub fn extract_segments_fresh(&self, clip: &[f32], segments: &[SampleRange]) -> Vec<Vec<f64>> {
         segments
             .par_iter()
             .map(|r| {
