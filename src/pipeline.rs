@@ -358,8 +358,13 @@ impl<D: AsRef<[u8]>> Engine<D> {
         let fps = request.fps.unwrap_or_else(|| snap_fps(meta.fps));
         let mut warnings = Vec::new();
 
-        // Timing: pitch peaks → slots.
-        let track = self.tracker.track(clip.samples());
+        // Timing: pitch peaks → slots. The clip's GeMAPS frame analysis does not depend on the
+        // slots, so it runs alongside the pitch tracking.
+        let (tracker, extractor) = (&self.tracker, &self.extractor);
+        let (track, frames) = rayon::join(
+            || tracker.track(clip.samples()),
+            || extractor.clip_frames(clip.samples()),
+        );
         let peaks = PeakSettings {
             prominence_hz: request.peak_prominence,
             min_distance_s: request.peak_min_distance_s,
@@ -390,7 +395,10 @@ impl<D: AsRef<[u8]>> Engine<D> {
                     .on_frame_grid()
             })
             .collect();
-        let features = self.extractor.extract_segments(clip.samples(), &windows);
+        let features = self
+            .extractor
+            .extract_segments_with(&frames, clip.samples(), &windows);
+        drop(frames);
         let predictions = self.model.predict(&features);
 
         // Matching, slot by slot: each choice depends on where the previous stroke ended.

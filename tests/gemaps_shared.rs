@@ -82,6 +82,14 @@ fn shared_frame_analysis_equals_the_fresh_analysis_bit_for_bit() {
             let ex = Extractor::new(set);
             let shared = ex.extract_segments(&x, &segs);
             let fresh = ex.extract_segments_fresh(&x, &segs);
+            // The same over the whole clip's frames, as the pipeline computes them.
+            let frames = ex.clip_frames(&x);
+            let whole = ex.extract_segments_with(&frames, &x, &segs);
+            assert_eq!(
+                bits(&whole),
+                bits(&fresh),
+                "{file} {set:?} whole-clip frames"
+            );
             assert_eq!(shared.len(), segs.len());
             for (i, (a, b)) in bits(&shared).iter().zip(&bits(&fresh)).enumerate() {
                 assert_eq!(a, b, "{file} {set:?} segment {i} {:?}", segs[i]);
@@ -101,4 +109,20 @@ fn on_frame_grid_moves_the_start_to_the_nearest_10_ms() {
     assert_eq!(r(0, 10).on_frame_grid(), r(0, 10));
     // Never past the end.
     assert_eq!(r(150, 155).on_frame_grid(), r(155, 155));
+}
+
+#[test]
+fn frames_of_another_clip_are_not_used() {
+    // Frames of a different (shorter) clip: every segment falls back to the fresh analysis.
+    let x = clip("lj.wav");
+    let ex = Extractor::new(FeatureSet::Egemaps);
+    let other = ex.clip_frames(&x[..20_000]);
+    let segs = [SampleRange {
+        start: 8_000,
+        end: 40_000,
+    }];
+    assert_eq!(
+        bits(&ex.extract_segments_with(&other, &x, &segs)),
+        bits(&ex.extract_segments_fresh(&x, &segs))
+    );
 }

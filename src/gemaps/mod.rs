@@ -30,6 +30,8 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+pub use shared::ClipFrames;
+
 use formants::{FormantAnalyzer, Formants};
 use framing::{FrameScratch, Framer, HOP, LEN20, LEN60, frame_count};
 use functionals::{Ext2, amean, peaks2, percentile, segments, sma3, sma3nz, stddev_norm};

@@ -41,6 +41,19 @@ pub struct ShsPitch {
     fstep_t: f32,
 }
 
+/// Frames [`ShsPitch::candidates4`] analyses side by side.
+pub const LANES: usize = 4;
+
+/// Buffers of [`ShsPitch::candidates4`]: per-lane copies and lane-interleaved contours.
+pub struct Shs4Scratch {
+    lane: ShsScratch,
+    a: Vec<[f64; LANES]>,
+    u: Vec<[f64; LANES]>,
+    y2: Vec<[f64; LANES]>,
+    spec: Vec<[f32; LANES]>,
+    ss: Vec<[f32; LANES]>,
+}
+
 /// Buffers of one analysis.
 pub struct ShsScratch {
     a: Vec<f64>,
@@ -48,7 +61,7 @@ pub struct ShsScratch {
     u: Vec<f64>,
     spec: Vec<f32>,
     ss: Vec<f32>,
-    maxima: Vec<usize>,
+    peaks: Vec<u8>,
 }
 
 impl ShsPitch {
@@ -130,8 +143,100 @@ impl ShsPitch {
             u: vec![0.0; N_MAG],
             spec: vec![0.0; N_MAG],
             ss: vec![0.0; N_MAG],
-            maxima: Vec::with_capacity(N_MAG),
+            peaks: Vec::with_capacity(N_MAG),
         }
+    }
+
+    /// Buffers for [`candidates4`](Self::candidates4).
+    pub fn scratch4(&self) -> Shs4Scratch {
+        Shs4Scratch {
+            lane: self.scratch(),
+            a: vec![[0.0; LANES]; N_MAG],
+            u: vec![[0.0; LANES]; N_MAG],
+            y2: vec![[0.0; LANES]; N_MAG],
+            spec: vec![[0.0; LANES]; N_MAG],
+            ss: vec![[0.0; LANES]; N_MAG],
+        }
+    }
+
+    /// [`candidates`](Self::candidates) of four frames at once, bit for bit the same. Each
+    /// frame's arithmetic is unchanged; the frames run as interleaved lanes so that the
+    /// spline's recurrences (a long dependency chain per frame) overlap and vectorise.
+    pub fn candidates4(&self, mags: [&[f64]; LANES], s: &mut Shs4Scratch) -> [Candidates; LANES] {
+        let n = N_MAG;
+        for (l, mag) in mags.iter().enumerate() {
+            let a = &mut s.lane.a;
+            for (a, &m) in a.iter_mut().zip(mag.iter()) {
+                *a = m as f32 as f64;
+            }
+            enhance_peaks(a, &mut s.lane.peaks);
+            smooth(a);
+            for (d, &v) in s.a.iter_mut().zip(a.iter()) {
+                d[l] = v;
+            }
+        }
+        let (a4, u4, y4) = (&s.a, &mut s.u, &mut s.y2);
+        u4[0] = [0.0; LANES];
+        for i in 1..n - 1 {
+            let (sig, inv_p, _, inv_right, six_over_span) = self.tri[i];
+            let inv_left = self.tri[i - 1].3;
+            let (am, a0, ap) = (a4[i - 1], a4[i], a4[i + 1]);
+            let prev = u4[i - 1];
+            let mut u = [0.0; LANES];
+            for l in 0..LANES {
+                let d = (ap[l] - a0[l]) * inv_right - (a0[l] - am[l]) * inv_left;
+                u[l] = (six_over_span * d - sig * prev[l]) * inv_p;
+            }
+            u4[i] = u;
+        }
+        // Back substitution; the coefficient of point 0 is the 0 that `candidates` sets.
+        y4[n - 1] = [0.0; LANES];
+        for k in (0..n - 1).rev() {
+            let c = if k == 0 { 0.0 } else { self.tri[k].2 };
+            let next = y4[k + 1];
+            let u = u4[k];
+            let mut y = [0.0; LANES];
+            for l in 0..LANES {
+                y[l] = c * next[l] + u[l];
+            }
+            y4[k] = y;
+        }
+        for (i, &(lo, a, b, h26)) in self.splint.iter().enumerate() {
+            let (a0, a1, y0, y1) = (a4[lo], a4[lo + 1], y4[lo], y4[lo + 1]);
+            let w = self.aud_weight[i];
+            let mut out = [0.0f32; LANES];
+            for l in 0..LANES {
+                let y = a * a0[l]
+                    + b * a1[l]
+                    + ((a * a * a - a) * y0[l] + (b * b * b - b) * y1[l]) * h26;
+                let y = y as f32;
+                out[l] = if y > 0.0 { (y as f64 * w) as f32 } else { 0.0 };
+            }
+            s.spec[i] = out;
+        }
+        let (ss, spec) = (&mut s.ss, &s.spec);
+        ss.copy_from_slice(spec);
+        // Lane-interleaved, a shift by `shift` points is a flat shift by LANES·shift values.
+        let (ssf, specf) = (ss.as_flattened_mut(), spec.as_flattened());
+        let mut scale = COMPRESSION;
+        for &shift in &self.shifts {
+            let m = LANES * (n - shift);
+            for (d, &v) in ssf[..m].iter_mut().zip(&specf[LANES * shift..]) {
+                *d += v * scale;
+            }
+            scale *= COMPRESSION;
+        }
+        std::array::from_fn(|l| {
+            let out = &mut s.lane.ss;
+            for (o, v) in out.iter_mut().zip(ss.iter()) {
+                let mut x = v[l] / N_HARMONICS as f32;
+                if x < 0.0 {
+                    x = 0.0;
+                }
+                *o = x;
+            }
+            self.pick(out)
+        })
     }
 
     /// Pitch candidates from the 513 magnitudes of one 60 ms frame.
@@ -141,7 +246,7 @@ impl ShsPitch {
         for (a, &m) in s.a.iter_mut().zip(mag) {
             *a = m as f32 as f64;
         }
-        enhance_peaks(&mut s.a, &mut s.maxima);
+        enhance_peaks(&mut s.a, &mut s.peaks);
         smooth(&mut s.a);
         // Natural cubic spline (second derivative 0 at both ends); the decomposition is
         // precomputed, only the right-hand side depends on the frame.
@@ -311,46 +416,38 @@ pub fn quad_from_3pts(x1: f64, y1: f64, x2: f64, y2: f64, x3: f64, y3: f64) -> (
 }
 
 /// Zeroes the valleys between spectral peaks, keeping ±2 bins around each (smileDsp_specEnhanceSHS,
-/// including its one-peak quirk).
-fn enhance_peaks(a: &mut [f64], maxima: &mut Vec<usize>) {
+/// including its one-peak quirk). Between the first and the last maximum, the reference zeroes
+/// the bins from 3 past one maximum to 3 before the next: exactly the bins with no maximum
+/// within 2 bins, which is computed here from a mask without branching per bin.
+fn enhance_peaks(a: &mut [f64], mask: &mut Vec<u8>) {
     let n = a.len();
     if n < 2 {
         return;
     }
-    let mut first = None;
-    let mut prev: Option<usize> = None;
-    let mut count = 0usize;
-    let zero_between = |p: usize, q: usize, a: &mut [f64]| {
-        for v in a.iter_mut().take(q.saturating_sub(2)).skip(p + 3) {
-            *v = 0.0;
-        }
-    };
-    // Collect maxima first: zeroing must not change which bins are maxima.
-    maxima.clear();
-    if a[0] > a[1] {
-        maxima.push(0);
-    }
+    // Maxima of the input: zeroing must not change which bins are maxima.
+    mask.clear();
+    mask.resize(n, 0);
+    mask[0] = u8::from(a[0] > a[1]);
     for i in 1..n - 1 {
-        if a[i] > a[i - 1] && a[i] >= a[i + 1] {
-            maxima.push(i);
-        }
+        mask[i] = u8::from(a[i] > a[i - 1]) & u8::from(a[i] >= a[i + 1]);
     }
-    if a[n - 1] > a[n - 2] {
-        maxima.push(n - 1);
-    }
-    for &m in maxima.iter() {
-        if let Some(p) = prev {
-            zero_between(p, m, a);
-        } else {
-            first = Some(m);
-        }
-        prev = Some(m);
-        count += 1;
-    }
-    if count == 1 && first.is_some() {
+    mask[n - 1] = u8::from(a[n - 1] > a[n - 2]);
+    let Some(first) = mask.iter().position(|&m| m != 0) else {
+        return;
+    };
+    let last = mask.iter().rposition(|&m| m != 0).unwrap_or(first);
+    if first == last {
         // The reference reads the (zero) second list entry: everything from bin 3 up is zeroed.
         for v in a.iter_mut().skip(3) {
             *v = 0.0;
+        }
+        return;
+    }
+    // Bins 1 and n − 2 inside (first, last) are next to a maximum at 0 or n − 1: always kept.
+    for i in (first + 1).max(2)..last.min(n - 2) {
+        let near = mask[i - 2] | mask[i - 1] | mask[i] | mask[i + 1] | mask[i + 2];
+        if near == 0 {
+            a[i] = 0.0;
         }
     }
 }
@@ -562,6 +659,49 @@ mod tests {
     }
 
     #[test]
+    fn four_frames_at_once_give_the_candidates_of_each() {
+        let framer = Framer::new();
+        let mut fs = framer.scratch();
+        let shs = ShsPitch::new();
+        let mut s1 = shs.scratch();
+        let mut s4 = shs.scratch4();
+        let mut st = 7u64;
+        let mags: Vec<Vec<f64>> = [0.0, 120.0, 233.0, 410.0, -1.0]
+            .iter()
+            .map(|&f0| {
+                let frame: Vec<f64> = (0..LEN60)
+                    .map(|i| {
+                        st = st.wrapping_mul(6364136223846793005).wrapping_add(1);
+                        let noise = ((st >> 40) as f64 / (1u64 << 24) as f64 - 0.5) * 0.02;
+                        let t = i as f64 / RATE_HZ;
+                        let tone = if f0 > 0.0 {
+                            (1..=6)
+                                .map(|h| {
+                                    (std::f64::consts::TAU * f0 * h as f64 * t).sin() / h as f64
+                                })
+                                .sum::<f64>()
+                        } else {
+                            0.0
+                        };
+                        0.1 * tone + if f0 < 0.0 { 0.0 } else { noise }
+                    })
+                    .collect();
+                framer.long_frame(&frame, &mut fs);
+                fs.mag60.clone()
+            })
+            .collect();
+        for first in 0..2 {
+            let m: [&[f64]; LANES] = std::array::from_fn(|l| mags[first + l].as_slice());
+            let four = shs.candidates4(m, &mut s4);
+            for l in 0..LANES {
+                let one = shs.candidates(m[l], &mut s1);
+                let bits = |c: &Candidates| (c.f0.map(f32::to_bits), c.voicing.map(f32::to_bits));
+                assert_eq!(bits(&four[l]), bits(&one), "frame {}", first + l);
+            }
+        }
+    }
+
+    #[test]
     fn silence_gives_no_candidates() {
         let shs = ShsPitch::new();
         let mut s = shs.scratch();
@@ -588,6 +728,83 @@ mod tests {
         assert_eq!(semitone(0.0), 0.0);
         assert_eq!(semitone(29.0), 1.0);
         assert!((semitone(55.0) - 12.0).abs() < 1e-4);
+    }
+
+    /// The reference's loop over the list of maxima (the former implementation): zeroes the valleys between spectral peaks, keeping ±2 bins around each (smileDsp_specEnhanceSHS,
+    /// including its one-peak quirk).
+    fn enhance_peaks_reference(a: &mut [f64], maxima: &mut Vec<usize>) {
+        let n = a.len();
+        if n < 2 {
+            return;
+        }
+        let mut first = None;
+        let mut prev: Option<usize> = None;
+        let mut count = 0usize;
+        let zero_between = |p: usize, q: usize, a: &mut [f64]| {
+            for v in a.iter_mut().take(q.saturating_sub(2)).skip(p + 3) {
+                *v = 0.0;
+            }
+        };
+        // Collect maxima first: zeroing must not change which bins are maxima.
+        maxima.clear();
+        if a[0] > a[1] {
+            maxima.push(0);
+        }
+        for i in 1..n - 1 {
+            if a[i] > a[i - 1] && a[i] >= a[i + 1] {
+                maxima.push(i);
+            }
+        }
+        if a[n - 1] > a[n - 2] {
+            maxima.push(n - 1);
+        }
+        for &m in maxima.iter() {
+            if let Some(p) = prev {
+                zero_between(p, m, a);
+            } else {
+                first = Some(m);
+            }
+            prev = Some(m);
+            count += 1;
+        }
+        if count == 1 && first.is_some() {
+            // The reference reads the (zero) second list entry: everything from bin 3 up is zeroed.
+            for v in a.iter_mut().skip(3) {
+                *v = 0.0;
+            }
+        }
+    }
+
+    #[test]
+    fn masked_peak_enhancement_equals_the_reference_loop() {
+        let mut st = 3u64;
+        let mut rnd = || {
+            st = st
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (st >> 40) as f64 / (1u64 << 24) as f64
+        };
+        for case in 0..400 {
+            let n = [2, 3, 5, 8, 13, 64, 513][case % 7];
+            // Coarse levels make plateaus and ties; sparse ones make isolated peaks.
+            let x: Vec<f64> = (0..n)
+                .map(|_| match case % 3 {
+                    0 => (rnd() * 4.0).floor(),
+                    1 => {
+                        if rnd() < 0.05 {
+                            rnd()
+                        } else {
+                            0.0
+                        }
+                    }
+                    _ => rnd(),
+                })
+                .collect();
+            let (mut a, mut b) = (x.clone(), x.clone());
+            enhance_peaks(&mut a, &mut Vec::new());
+            enhance_peaks_reference(&mut b, &mut Vec::new());
+            assert_eq!(a, b, "{x:?}");
+        }
     }
 
     #[test]

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use super::formants::Formants;
 use super::framing::{HOP, LEN20, LEN60, frame_count};
-use super::pitch::{Candidates, semitone, viterbi_smooth};
+use super::pitch::{Candidates, LANES, semitone, viterbi_smooth};
 use super::spectral::{SpectralFrame, mean_square};
 use super::voice::{Harmonics, JitterTracker};
 use super::{Extractor, INPUT_GAIN, MIN_SAMPLES, PITCH_GATE_RMS, Raw, SampleRange};
@@ -61,7 +61,99 @@ struct SegmentPitch {
     pending_at_end: usize,
 }
 
+/// The stateless frame analysis of a clip, or of the span of it some segments need, shared by
+/// every segment that starts on its frame grid ([`Extractor::clip_frames`]).
+pub struct ClipFrames {
+    clip_len: usize,
+    /// First clip frame of the span.
+    lo: usize,
+    /// The span's samples from clip sample `lo·HOP`, scaled as the fresh analysis scales them.
+    x: Vec<f64>,
+    /// Which frames of the span were analysed (relative to `lo`).
+    need20: Vec<bool>,
+    need60: Vec<bool>,
+    long: Vec<Long>,
+    short: Vec<Short>,
+    /// float32 magnitudes of the 60 ms frames, per chunk of [`CHUNK`] frames, when cached.
+    mags: Vec<Vec<f32>>,
+    cache_mag: bool,
+}
+
+impl ClipFrames {
+    /// Whether `s` lies inside the span and every frame it needs was analysed.
+    fn covers(&self, s: &GridSegment) -> bool {
+        s.g0 >= self.lo
+            && s.g0 + s.n20 <= self.lo + self.need20.len()
+            && s.g0 + s.n60 <= self.lo + self.need60.len()
+            && self.need20[s.g0 - self.lo..s.g0 - self.lo + s.n20]
+                .iter()
+                .all(|&b| b)
+            && self.need60[s.g0 - self.lo..s.g0 - self.lo + s.n60]
+                .iter()
+                .all(|&b| b)
+    }
+}
+
+/// Segments split into those on the frame grid and the rest (index, start, end), clipped to
+/// the clip.
+fn split(
+    clip_len: usize,
+    segments: &[SampleRange],
+) -> (Vec<GridSegment>, Vec<(usize, usize, usize)>) {
+    let mut grid = Vec::new();
+    let mut other = Vec::new();
+    for (index, r) in segments.iter().enumerate() {
+        let end = r.end.min(clip_len);
+        let start = r.start.min(end);
+        if start % HOP == 0 && end - start >= MIN_SAMPLES {
+            grid.push(GridSegment {
+                index,
+                g0: start / HOP,
+                start,
+                end,
+                n20: frame_count(end - start, LEN20),
+                n60: frame_count(end - start, LEN60),
+            });
+        } else {
+            other.push((index, start, end));
+        }
+    }
+    (grid, other)
+}
+
 impl Extractor {
+    /// The per-frame work of every frame of `clip` that does not depend on where a segment
+    /// starts, for [`extract_segments_with`](Self::extract_segments_with). Computing it does not
+    /// need the segments, so it can run while they are still being found.
+    pub fn clip_frames(&self, clip: &[f32]) -> ClipFrames {
+        let n20 = frame_count(clip.len(), LEN20);
+        let n60 = frame_count(clip.len(), LEN60);
+        self.frames_for(
+            clip,
+            0,
+            clip.len(),
+            vec![true; n20],
+            vec![true; n60],
+            MAG_CACHE_FRAMES,
+        )
+    }
+
+    /// [`extract_segments`](Self::extract_segments) over frames from
+    /// [`clip_frames`](Self::clip_frames) of the same `clip`; identical results.
+    pub fn extract_segments_with(
+        &self,
+        frames: &ClipFrames,
+        clip: &[f32],
+        segments: &[SampleRange],
+    ) -> Vec<Vec<f64>> {
+        let (grid, mut other) = split(clip.len(), segments);
+        let (grid, off): (Vec<GridSegment>, Vec<GridSegment>) = grid
+            .into_iter()
+            .partition(|s| frames.clip_len == clip.len() && frames.covers(s));
+        other.extend(off.iter().map(|s| (s.index, s.start, s.end)));
+        self.rows(frames, clip, &grid, &other, segments.len())
+    }
+
     /// [`extract_segments`](Self::extract_segments) with the frame work of grid-aligned
     /// segments shared; identical results.
     pub(super) fn extract_segments_shared(
@@ -69,25 +161,40 @@ impl Extractor {
         clip: &[f32],
         segments: &[SampleRange],
     ) -> Vec<Vec<f64>> {
-        let mut grid = Vec::new();
-        let mut other = Vec::new();
-        for (index, r) in segments.iter().enumerate() {
-            let end = r.end.min(clip.len());
-            let start = r.start.min(end);
-            if start % HOP == 0 && end - start >= MIN_SAMPLES {
-                grid.push(GridSegment {
-                    index,
-                    g0: start / HOP,
-                    start,
-                    end,
-                    n20: frame_count(end - start, LEN20),
-                    n60: frame_count(end - start, LEN60),
-                });
-            } else {
-                other.push((index, start, end));
-            }
+        let (grid, other) = split(clip.len(), segments);
+        let frames = self.frames_of_segments(clip, &grid, MAG_CACHE_FRAMES);
+        self.rows(&frames, clip, &grid, &other, segments.len())
+    }
+
+    /// The frames the grid segments need: the span [lo, hi) of clip frames they cover.
+    fn frames_of_segments(
+        &self,
+        clip: &[f32],
+        grid: &[GridSegment],
+        mag_cache_frames: usize,
+    ) -> ClipFrames {
+        let lo = grid.iter().map(|s| s.g0).min().unwrap_or(0);
+        let hi20 = grid.iter().map(|s| s.g0 + s.n20).max().unwrap_or(lo);
+        let hi60 = grid.iter().map(|s| s.g0 + s.n60).max().unwrap_or(lo);
+        let x_end = grid.iter().map(|s| s.end).max().unwrap_or(lo * HOP);
+        let mut need20 = vec![false; hi20 - lo];
+        let mut need60 = vec![false; hi60 - lo];
+        for s in grid {
+            need20[s.g0 - lo..s.g0 - lo + s.n20].fill(true);
+            need60[s.g0 - lo..s.g0 - lo + s.n60].fill(true);
         }
-        let mut rows: Vec<Vec<f64>> = vec![Vec::new(); segments.len()];
+        self.frames_for(clip, lo, x_end, need20, need60, mag_cache_frames)
+    }
+
+    fn rows(
+        &self,
+        frames: &ClipFrames,
+        clip: &[f32],
+        grid: &[GridSegment],
+        other: &[(usize, usize, usize)],
+        n: usize,
+    ) -> Vec<Vec<f64>> {
+        let mut rows: Vec<Vec<f64>> = vec![Vec::new(); n];
         // Off-grid and too-short segments: the fresh analysis (or its row of NaN).
         let fresh: Vec<(usize, Vec<f64>)> = other
             .par_iter()
@@ -96,71 +203,71 @@ impl Extractor {
         for (i, row) in fresh {
             rows[i] = row;
         }
-        for (i, row) in self.grid_rows(clip, &grid, MAG_CACHE_FRAMES) {
+        for (i, row) in self.grid_rows(frames, grid) {
             rows[i] = row;
         }
         rows
     }
 
-    /// The rows of the grid segments; 60 ms magnitudes are kept for up to `mag_cache_frames`
-    /// clip frames.
-    fn grid_rows(
+    /// Stage 1, per frame of the span starting at clip frame `lo` (samples up to `x_end`):
+    /// spectra, pitch candidates, spectral descriptors and energy of the frames flagged in
+    /// `need20`/`need60`; 60 ms magnitudes are kept for up to `mag_cache_frames` frames.
+    fn frames_for(
         &self,
         clip: &[f32],
-        grid: &[GridSegment],
+        lo: usize,
+        x_end: usize,
+        need20: Vec<bool>,
+        need60: Vec<bool>,
         mag_cache_frames: usize,
-    ) -> Vec<(usize, Vec<f64>)> {
-        if grid.is_empty() {
-            return Vec::new();
-        }
+    ) -> ClipFrames {
         let p = &*self.plan;
-        // The span of clip frames any segment needs: [lo, hi20) for 20 ms, [lo, hi60) for 60 ms.
-        let lo = grid.iter().map(|s| s.g0).min().unwrap_or(0);
-        let hi20 = grid.iter().map(|s| s.g0 + s.n20).max().unwrap_or(lo);
-        let hi60 = grid.iter().map(|s| s.g0 + s.n60).max().unwrap_or(lo);
-        let x_end = grid.iter().map(|s| s.end).max().unwrap_or(0);
+        let (n20, n60) = (need20.len(), need60.len());
         let x0 = lo * HOP;
-        // x[i] is clip sample x0 + i, scaled as the fresh analysis scales it.
-        let x: Vec<f64> = clip[x0..x_end]
+        let x: Vec<f64> = clip[x0..x_end.max(x0)]
             .iter()
             .map(|&s| s as f64 * INPUT_GAIN)
             .collect();
-        let mut need20 = vec![false; hi20 - lo];
-        let mut need60 = vec![false; hi60 - lo];
-        for s in grid {
-            need20[s.g0 - lo..s.g0 - lo + s.n20].fill(true);
-            need60[s.g0 - lo..s.g0 - lo + s.n60].fill(true);
-        }
-        let cache_mag = hi60 - lo <= mag_cache_frames;
-
-        // Stage 1, per clip frame: spectra, pitch candidates, spectral descriptors, energy.
-        let chunks: Vec<(Vec<Long>, Vec<Short>, Vec<f32>)> = (0..(hi20 - lo).div_ceil(CHUNK))
+        let cache_mag = n60 <= mag_cache_frames;
+        let chunks: Vec<(Vec<Long>, Vec<Short>, Vec<f32>)> = (0..n20.div_ceil(CHUNK))
             .into_par_iter()
             .map_init(
-                || (p.framer.scratch(), p.shs.scratch(), vec![0.0; N_MAG20]),
-                |(fs, shs_s, prev_mag), c| {
-                    let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(hi20 - lo));
-                    let b60 = b.min(hi60 - lo);
+                || {
+                    (
+                        p.framer.scratch(),
+                        p.shs.scratch4(),
+                        vec![0.0; N_MAG20],
+                        [(); LANES].map(|_| vec![0.0; N_MAG60]),
+                    )
+                },
+                |(fs, shs_s, prev_mag, lanes), c| {
+                    let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n20));
+                    let b60 = b.min(n60);
                     let mut long = vec![Long::default(); b60.saturating_sub(a)];
                     let mut mags = Vec::new();
                     if cache_mag {
                         mags.resize(long.len() * N_MAG60, 0.0);
                     }
-                    for i in a..b60 {
-                        if !need60[i] {
-                            continue;
-                        }
-                        let frame = &x[i * HOP..i * HOP + LEN60];
-                        let e60 = p.framer.long_frame(frame, fs);
-                        long[i - a] = Long {
-                            e60,
-                            cands: p.shs.candidates(&fs.mag60, shs_s),
-                        };
-                        if cache_mag {
-                            let dst = &mut mags[(i - a) * N_MAG60..(i - a + 1) * N_MAG60];
-                            for (d, &m) in dst.iter_mut().zip(&fs.mag60) {
-                                *d = m as f32;
+                    // The needed 60 ms frames go through the pitch candidates four at a time
+                    // (a short last group repeats its first frame and drops the copies).
+                    let todo: Vec<usize> = (a..b60).filter(|&i| need60[i]).collect();
+                    for group in todo.chunks(LANES) {
+                        for (l, &i) in group.iter().enumerate() {
+                            let frame = &x[i * HOP..i * HOP + LEN60];
+                            long[i - a].e60 = p.framer.long_frame(frame, fs);
+                            lanes[l].copy_from_slice(&fs.mag60);
+                            if cache_mag {
+                                let dst = &mut mags[(i - a) * N_MAG60..(i - a + 1) * N_MAG60];
+                                for (d, &m) in dst.iter_mut().zip(&fs.mag60) {
+                                    *d = m as f32;
+                                }
                             }
+                        }
+                        let m: [&[f64]; LANES] =
+                            std::array::from_fn(|l| lanes[l.min(group.len() - 1)].as_slice());
+                        let cands = p.shs.candidates4(m, shs_s);
+                        for (l, &i) in group.iter().enumerate() {
+                            long[i - a].cands = cands[l];
                         }
                     }
                     let mut short = vec![Short::default(); b - a];
@@ -196,6 +303,35 @@ impl Extractor {
         let long: Vec<Long> = chunks.iter().flat_map(|c| c.0.iter().copied()).collect();
         let short: Vec<Short> = chunks.iter().flat_map(|c| c.1.iter().copied()).collect();
         let mags: Vec<Vec<f32>> = chunks.into_iter().map(|c| c.2).collect();
+        ClipFrames {
+            clip_len: clip.len(),
+            lo,
+            x,
+            need20,
+            need60,
+            long,
+            short,
+            mags,
+            cache_mag,
+        }
+    }
+
+    /// Stages 2–4 for the grid segments, which `frames` covers.
+    fn grid_rows(&self, frames: &ClipFrames, grid: &[GridSegment]) -> Vec<(usize, Vec<f64>)> {
+        if grid.is_empty() {
+            return Vec::new();
+        }
+        let p = &*self.plan;
+        let ClipFrames {
+            lo,
+            ref x,
+            ref long,
+            ref short,
+            ref mags,
+            cache_mag,
+            ..
+        } = *frames;
+        let n60 = frames.need60.len();
 
         // Stage 2, per segment: the pitch smoother and the energy gate decide voicing.
         let pitch: Vec<SegmentPitch> = grid
@@ -226,75 +362,42 @@ impl Extractor {
             .collect();
 
         // Stage 3, per clip frame voiced in some segment: formants (the fresh analysis computes
-        // them for voiced frames only, and the functionals use no others).
-        let mut need_formants = vec![false; hi60 - lo];
+        // them for voiced frames only, and the functionals use no others), and the harmonics for
+        // each F0 the segments give the frame (overlapping segments mostly agree).
+        let mut keys: Vec<(usize, u64)> = Vec::new();
         for (s, sp) in grid.iter().zip(&pitch) {
-            for (k, &st) in sp.semitone.iter().enumerate() {
-                if st > 1e-6 {
-                    need_formants[s.g0 - lo + k] = true;
+            for (k, &f0) in sp.f0.iter().enumerate() {
+                // Voiced (semitone > 1e-6) exactly when the gated F0 is positive.
+                if f0 > 0.0 {
+                    keys.push((s.g0 - lo + k, f0.to_bits()));
                 }
             }
         }
-        let formant_chunks: Vec<Vec<Formants>> = (0..(hi60 - lo).div_ceil(CHUNK))
+        keys.sort_unstable();
+        keys.dedup();
+        let frame_chunks: Vec<(Vec<Formants>, Vec<Harmonics>)> = (0..n60.div_ceil(CHUNK))
             .into_par_iter()
-            .map_init(
-                || (p.framer.scratch(), p.formants.scratch()),
-                |(fs, form_s), c| {
-                    let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(hi60 - lo));
-                    (a..b)
-                        .map(|i| {
-                            if need_formants[i] {
-                                p.framer.short_frame(&x[i * HOP..i * HOP + LEN20], fs);
-                                p.formants.frame(&fs.spec20, form_s)
-                            } else {
-                                Formants::default()
-                            }
-                        })
-                        .collect()
-                },
-            )
-            .collect();
-        let formants: Vec<Formants> = formant_chunks.into_iter().flatten().collect();
-
-        // Stage 4, per segment: jitter and shimmer, harmonics, then the functionals.
-        grid.par_iter()
-            .zip(pitch)
             .map_init(
                 || {
                     (
                         p.framer.scratch(),
+                        p.formants.scratch(),
                         p.harmonics.scratch(),
                         vec![0.0; N_MAG60],
                     )
                 },
-                |(fs, harm_s, mag), (s, sp)| {
-                    let base = s.g0 - lo;
-                    let xs = &x[s.start - x0..s.end - x0];
-                    let mut spec: Vec<SpectralFrame> =
-                        short[base..base + s.n20].iter().map(|f| f.spec).collect();
-                    // The segment's first frame has no previous frame in its own analysis.
-                    spec[0].flux = 0.0;
-                    let energy = short[base..base + s.n20].iter().map(|f| f.energy).collect();
-                    let seg_formants: Vec<Formants> = (0..s.n20)
-                        .map(|k| {
-                            if sp.semitone.get(k).is_some_and(|&st| st > 1e-6) {
-                                formants[base + k]
-                            } else {
-                                Formants::default()
-                            }
-                        })
-                        .collect();
-                    let mut jt = JitterTracker::new();
-                    let mut jitter = Vec::with_capacity(s.n60);
-                    let mut shimmer = Vec::with_capacity(s.n60);
-                    let mut harm = Vec::with_capacity(s.n60);
-                    for k in 0..s.n60 {
-                        let f0 = sp.f0[k];
-                        let js = jt.frame(xs, k, f0);
-                        jitter.push(js.jitter);
-                        shimmer.push(js.shimmer_db);
-                        let h = if f0 > 0.0 {
-                            let i = base + k;
+                |(fs, form_s, harm_s, mag), c| {
+                    let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n60));
+                    let mut form = vec![Formants::default(); b - a];
+                    let ka = keys.partition_point(|&(i, _)| i < a);
+                    let kb = keys.partition_point(|&(i, _)| i < b);
+                    let mut harm = Vec::with_capacity(kb - ka);
+                    let mut last = usize::MAX;
+                    for &(i, f0_bits) in &keys[ka..kb] {
+                        if i != last {
+                            last = i;
+                            p.framer.short_frame(&x[i * HOP..i * HOP + LEN20], fs);
+                            form[i - a] = p.formants.frame(&fs.spec20, form_s);
                             if cache_mag {
                                 let m = &mags[i / CHUNK];
                                 let o = (i % CHUNK) * N_MAG60;
@@ -307,33 +410,133 @@ impl Extractor {
                                     *d = m as f32 as f64;
                                 }
                             }
-                            p.harmonics.frame(mag, f0, &seg_formants[k].freq_hz, harm_s)
-                        } else {
-                            Harmonics::UNVOICED
-                        };
-                        harm.push(h);
+                        }
+                        let f0 = f64::from_bits(f0_bits);
+                        harm.push(p.harmonics.frame(mag, f0, &form[i - a].freq_hz, harm_s));
                     }
-                    let raw = Raw {
-                        n20: s.n20,
-                        n60: s.n60,
-                        f0_tail: sp.pending_at_end,
-                        spec,
-                        formants: seg_formants,
-                        energy,
-                        semitone: sp.semitone,
-                        jitter,
-                        shimmer,
-                        harm,
-                    };
-                    (s.index, self.functionals(&raw))
+                    (form, harm)
                 },
             )
+            .collect();
+        let mut formants: Vec<Formants> = Vec::with_capacity(n60);
+        let mut harmonics: Vec<Harmonics> = Vec::with_capacity(keys.len());
+        for (f, h) in frame_chunks {
+            formants.extend(f);
+            harmonics.extend(h);
+        }
+
+        // Stage 3b, per voiced run: jitter and shimmer. The tracker's state is back to that of
+        // a fresh tracker after every unvoiced frame (and it reads no samples before the run or
+        // past the frame it processes), so a run's values depend only on where it starts and on
+        // its F0 values: segments that agree on a run share it.
+        let mut runs: Vec<(usize, Vec<u64>)> = Vec::new();
+        for (s, sp) in grid.iter().zip(&pitch) {
+            voiced_runs(&sp.f0, s.g0 - lo, &mut runs);
+        }
+        runs.sort_unstable();
+        runs.dedup();
+        let run_values: Vec<Vec<(f64, f64)>> = runs
+            .par_iter()
+            .map(|(r, bits)| {
+                let xs = &x[r * HOP..];
+                let mut jt = JitterTracker::new();
+                bits.iter()
+                    .enumerate()
+                    .map(|(j, &b)| {
+                        let js = jt.frame(xs, j, f64::from_bits(b));
+                        (js.jitter, js.shimmer_db)
+                    })
+                    .collect()
+            })
+            .collect();
+
+        // Stage 4, per segment: the functionals.
+        grid.par_iter()
+            .zip(pitch)
+            .map(|(s, sp)| {
+                let base = s.g0 - lo;
+                let mut spec: Vec<SpectralFrame> =
+                    short[base..base + s.n20].iter().map(|f| f.spec).collect();
+                // The segment's first frame has no previous frame in its own analysis.
+                spec[0].flux = 0.0;
+                let energy = short[base..base + s.n20].iter().map(|f| f.energy).collect();
+                let seg_formants: Vec<Formants> = (0..s.n20)
+                    .map(|k| {
+                        if sp.f0.get(k).is_some_and(|&f0| f0 > 0.0) {
+                            formants[base + k]
+                        } else {
+                            Formants::default()
+                        }
+                    })
+                    .collect();
+                // Unvoiced frames have no jitter or shimmer; voiced runs take their values.
+                let mut jitter = vec![0.0; s.n60];
+                let mut shimmer = vec![0.0; s.n60];
+                let mut seg_runs = Vec::new();
+                voiced_runs(&sp.f0, base, &mut seg_runs);
+                for run in &seg_runs {
+                    // Every run of every segment was computed above.
+                    let Ok(r) = runs.binary_search(run) else {
+                        continue;
+                    };
+                    let k0 = run.0 - base;
+                    for (j, &(jit, shim)) in run_values[r].iter().enumerate() {
+                        jitter[k0 + j] = jit;
+                        shimmer[k0 + j] = shim;
+                    }
+                }
+                let mut harm = Vec::with_capacity(s.n60);
+                for k in 0..s.n60 {
+                    let f0 = sp.f0[k];
+                    harm.push(if f0 > 0.0 {
+                        let key = (base + k, f0.to_bits());
+                        // Every voiced frame of every segment has its key.
+                        keys.binary_search(&key)
+                            .map_or(Harmonics::UNVOICED, |h| harmonics[h])
+                    } else {
+                        Harmonics::UNVOICED
+                    });
+                }
+                let raw = Raw {
+                    n20: s.n20,
+                    n60: s.n60,
+                    f0_tail: sp.pending_at_end,
+                    spec,
+                    formants: seg_formants,
+                    energy,
+                    semitone: sp.semitone,
+                    jitter,
+                    shimmer,
+                    harm,
+                };
+                (s.index, self.functionals(&raw))
+            })
             .collect()
     }
 }
 
 /// Number of magnitude bins of a 20 ms frame.
 const N_MAG20: usize = super::framing::NFFT20 / 2 + 1;
+
+/// Appends the voiced runs of a segment's gated F0 contour `f0` whose first frame is span frame
+/// `base`: (span frame of the run's first frame, F0 bits of each frame of the run).
+fn voiced_runs(f0: &[f64], base: usize, out: &mut Vec<(usize, Vec<u64>)>) {
+    let mut k = 0;
+    while k < f0.len() {
+        if f0[k] > 0.0 {
+            let start = k;
+            while k < f0.len() && f0[k] > 0.0 {
+                k += 1;
+            }
+            out.push((
+                base + start,
+                f0[start..k].iter().map(|f| f.to_bits()).collect(),
+            ));
+        } else {
+            k += 1;
+        }
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -363,7 +566,8 @@ mod tests {
             .collect();
         assert!(clip.len() >= 40_000);
         for cache in [0, MAG_CACHE_FRAMES] {
-            for (i, row) in ex.grid_rows(clip, &grid, cache) {
+            let frames = ex.frames_of_segments(clip, &grid, cache);
+            for (i, row) in ex.grid_rows(&frames, &grid) {
                 let s = &grid[i];
                 let fresh = ex.extract(&clip[s.start..s.end]);
                 let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
