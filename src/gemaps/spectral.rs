@@ -114,13 +114,11 @@ impl SpectralAnalyzer {
             .sum::<f64>()
             / N_BANDS as f64;
         let scale = 32767.0f64 * 32767.0;
+        // Each band's log energy once, not once per coefficient (the same values).
+        let log_bands = bands.map(|e| (e * scale).max(1.0).ln());
         let mut mfcc = [0.0; 4];
         for (c, row) in mfcc.iter_mut().zip(&self.dct) {
-            *c = bands
-                .iter()
-                .zip(row)
-                .map(|(&e, &d)| (e * scale).max(1.0).ln() * d)
-                .sum();
+            *c = log_bands.iter().zip(row).map(|(&l, &d)| l * d).sum();
         }
 
         let power = |k: usize| mag[k] * mag[k];
