@@ -67,8 +67,6 @@ pub struct ClipFrames {
     clip_len: usize,
     /// First clip frame of the span.
     lo: usize,
-    /// The span's samples from clip sample `lo·HOP`, scaled as the fresh analysis scales them.
-    x: Vec<f64>,
     /// Which frames of the span were analysed (relative to `lo`).
     need20: Vec<bool>,
     need60: Vec<bool>,
@@ -128,14 +126,7 @@ impl Extractor {
     pub fn clip_frames(&self, clip: &[f32]) -> ClipFrames {
         let n20 = frame_count(clip.len(), LEN20);
         let n60 = frame_count(clip.len(), LEN60);
-        self.frames_for(
-            clip,
-            0,
-            clip.len(),
-            vec![true; n20],
-            vec![true; n60],
-            MAG_CACHE_FRAMES,
-        )
+        self.frames_for(clip, 0, vec![true; n20], vec![true; n60], MAG_CACHE_FRAMES)
     }
 
     /// [`extract_segments`](Self::extract_segments) over frames from
@@ -176,14 +167,13 @@ impl Extractor {
         let lo = grid.iter().map(|s| s.g0).min().unwrap_or(0);
         let hi20 = grid.iter().map(|s| s.g0 + s.n20).max().unwrap_or(lo);
         let hi60 = grid.iter().map(|s| s.g0 + s.n60).max().unwrap_or(lo);
-        let x_end = grid.iter().map(|s| s.end).max().unwrap_or(lo * HOP);
         let mut need20 = vec![false; hi20 - lo];
         let mut need60 = vec![false; hi60 - lo];
         for s in grid {
             need20[s.g0 - lo..s.g0 - lo + s.n20].fill(true);
             need60[s.g0 - lo..s.g0 - lo + s.n60].fill(true);
         }
-        self.frames_for(clip, lo, x_end, need20, need60, mag_cache_frames)
+        self.frames_for(clip, lo, need20, need60, mag_cache_frames)
     }
 
     fn rows(
@@ -203,31 +193,25 @@ impl Extractor {
         for (i, row) in fresh {
             rows[i] = row;
         }
-        for (i, row) in self.grid_rows(frames, grid) {
+        for (i, row) in self.grid_rows(frames, clip, grid) {
             rows[i] = row;
         }
         rows
     }
 
-    /// Stage 1, per frame of the span starting at clip frame `lo` (samples up to `x_end`):
+    /// Stage 1, per frame of the span starting at clip frame `lo`:
     /// spectra, pitch candidates, spectral descriptors and energy of the frames flagged in
     /// `need20`/`need60`; 60 ms magnitudes are kept for up to `mag_cache_frames` frames.
     fn frames_for(
         &self,
         clip: &[f32],
         lo: usize,
-        x_end: usize,
         need20: Vec<bool>,
         need60: Vec<bool>,
         mag_cache_frames: usize,
     ) -> ClipFrames {
         let p = &*self.plan;
         let (n20, n60) = (need20.len(), need60.len());
-        let x0 = lo * HOP;
-        let x: Vec<f64> = clip[x0..x_end.max(x0)]
-            .iter()
-            .map(|&s| s as f64 * INPUT_GAIN)
-            .collect();
         let cache_mag = n60 <= mag_cache_frames;
         let chunks: Vec<(Vec<Long>, Vec<Short>, Vec<f32>)> = (0..n20.div_ceil(CHUNK))
             .into_par_iter()
@@ -238,9 +222,10 @@ impl Extractor {
                         p.shs.scratch4(),
                         vec![0.0; N_MAG20],
                         [(); LANES].map(|_| vec![0.0; N_MAG60]),
+                        Vec::with_capacity(LEN60),
                     )
                 },
-                |(fs, shs_s, prev_mag, lanes), c| {
+                |(fs, shs_s, prev_mag, lanes, buf), c| {
                     let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n20));
                     let b60 = b.min(n60);
                     let mut long = vec![Long::default(); b60.saturating_sub(a)];
@@ -253,7 +238,7 @@ impl Extractor {
                     let todo: Vec<usize> = (a..b60).filter(|&i| need60[i]).collect();
                     for group in todo.chunks(LANES) {
                         for (l, &i) in group.iter().enumerate() {
-                            let frame = &x[i * HOP..i * HOP + LEN60];
+                            let frame = scaled(clip, lo + i, LEN60, buf);
                             long[i - a].e60 = p.framer.long_frame(frame, fs);
                             lanes[l].copy_from_slice(&fs.mag60);
                             if cache_mag {
@@ -282,11 +267,11 @@ impl Extractor {
                         // segment that holds it: its flux is set to 0 per segment.
                         if !have_prev && i > 0 && need20[i - 1] {
                             p.framer
-                                .short_frame(&x[(i - 1) * HOP..(i - 1) * HOP + LEN20], fs);
+                                .short_frame(scaled(clip, lo + i - 1, LEN20, buf), fs);
                             prev_mag.copy_from_slice(&fs.mag20);
                             have_prev = true;
                         }
-                        let frame = &x[i * HOP..i * HOP + LEN20];
+                        let frame = scaled(clip, lo + i, LEN20, buf);
                         p.framer.short_frame(frame, fs);
                         let prev = have_prev.then_some(prev_mag.as_slice());
                         short[i - a] = Short {
@@ -306,7 +291,6 @@ impl Extractor {
         ClipFrames {
             clip_len: clip.len(),
             lo,
-            x,
             need20,
             need60,
             long,
@@ -317,14 +301,18 @@ impl Extractor {
     }
 
     /// Stages 2–4 for the grid segments, which `frames` covers.
-    fn grid_rows(&self, frames: &ClipFrames, grid: &[GridSegment]) -> Vec<(usize, Vec<f64>)> {
+    fn grid_rows(
+        &self,
+        frames: &ClipFrames,
+        clip: &[f32],
+        grid: &[GridSegment],
+    ) -> Vec<(usize, Vec<f64>)> {
         if grid.is_empty() {
             return Vec::new();
         }
         let p = &*self.plan;
         let ClipFrames {
             lo,
-            ref x,
             ref long,
             ref short,
             ref mags,
@@ -384,9 +372,10 @@ impl Extractor {
                         p.formants.scratch(),
                         p.harmonics.scratch(),
                         vec![0.0; N_MAG60],
+                        Vec::with_capacity(LEN60),
                     )
                 },
-                |(fs, form_s, harm_s, mag), c| {
+                |(fs, form_s, harm_s, mag, buf), c| {
                     let (a, b) = (c * CHUNK, ((c + 1) * CHUNK).min(n60));
                     let mut form = vec![Formants::default(); b - a];
                     let ka = keys.partition_point(|&(i, _)| i < a);
@@ -396,7 +385,7 @@ impl Extractor {
                     for &(i, f0_bits) in &keys[ka..kb] {
                         if i != last {
                             last = i;
-                            p.framer.short_frame(&x[i * HOP..i * HOP + LEN20], fs);
+                            p.framer.short_frame(scaled(clip, lo + i, LEN20, buf), fs);
                             form[i - a] = p.formants.frame(&fs.spec20, form_s);
                             if cache_mag {
                                 let m = &mags[i / CHUNK];
@@ -405,7 +394,7 @@ impl Extractor {
                                     *d = c as f64;
                                 }
                             } else {
-                                p.framer.long_frame(&x[i * HOP..i * HOP + LEN60], fs);
+                                p.framer.long_frame(scaled(clip, lo + i, LEN60, buf), fs);
                                 for (d, &m) in mag.iter_mut().zip(&fs.mag60) {
                                     *d = m as f32 as f64;
                                 }
@@ -438,12 +427,17 @@ impl Extractor {
         let run_values: Vec<Vec<(f64, f64)>> = runs
             .par_iter()
             .map(|(r, bits)| {
-                let xs = &x[r * HOP..];
+                // The tracker reads nothing past the end of the run's last frame.
+                let (start, end) = ((lo + r) * HOP, (lo + r + bits.len() - 1) * HOP + LEN60);
+                let xs: Vec<f64> = clip[start..end]
+                    .iter()
+                    .map(|&v| v as f64 * INPUT_GAIN)
+                    .collect();
                 let mut jt = JitterTracker::new();
                 bits.iter()
                     .enumerate()
                     .map(|(j, &b)| {
-                        let js = jt.frame(xs, j, f64::from_bits(b));
+                        let js = jt.frame(&xs, j, f64::from_bits(b));
                         (js.jitter, js.shimmer_db)
                     })
                     .collect()
@@ -518,6 +512,14 @@ impl Extractor {
 /// Number of magnitude bins of a 20 ms frame.
 const N_MAG20: usize = super::framing::NFFT20 / 2 + 1;
 
+/// The `len` samples of clip frame `g` into `buf`, scaled as the fresh analysis scales them.
+fn scaled<'a>(clip: &[f32], g: usize, len: usize, buf: &'a mut Vec<f64>) -> &'a [f64] {
+    let s = g * HOP;
+    buf.clear();
+    buf.extend(clip[s..s + len].iter().map(|&v| v as f64 * INPUT_GAIN));
+    buf
+}
+
 /// Appends the voiced runs of a segment's gated F0 contour `f0` whose first frame is span frame
 /// `base`: (span frame of the run's first frame, F0 bits of each frame of the run).
 fn voiced_runs(f0: &[f64], base: usize, out: &mut Vec<(usize, Vec<u64>)>) {
@@ -567,7 +569,7 @@ mod tests {
         assert!(clip.len() >= 40_000);
         for cache in [0, MAG_CACHE_FRAMES] {
             let frames = ex.frames_of_segments(clip, &grid, cache);
-            for (i, row) in ex.grid_rows(&frames, &grid) {
+            for (i, row) in ex.grid_rows(&frames, clip, &grid) {
                 let s = &grid[i];
                 let fresh = ex.extract(&clip[s.start..s.end]);
                 let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
