@@ -1,5 +1,6 @@
-//! GeMAPS / eGeMAPS extraction speed: the 40 slot windows (1.5 s, tiling 60 s of speech) that the
-//! pipeline analyses for one minute of audio, and one whole 300 s file. The audio comes from
+//! GeMAPS / eGeMAPS extraction speed: 40 windows of 1.5 s tiling 60 s of speech, overlapping
+//! windows as the pipeline's slots have them (fresh per window vs the shared frame analysis), and
+//! one whole 300 s file. The audio comes from
 //! `shared/reference/samples/` next to the repository; without it the benchmarks are skipped.
 
 use std::hint::black_box;
@@ -62,6 +63,33 @@ fn bench_gemaps(c: &mut Criterion) {
         group.bench_function(
             format!("{}/40 windows of 1.5 s (60 s)", set.opensmile_name()),
             |b| b.iter(|| black_box(ex.extract_segments(black_box(&clip60), &windows))),
+        );
+        // The pipeline's case: overlapping windows (2.4 s at a 1.2 s stride, so every frame is
+        // in two windows), analysed on their own or sharing the clip's frames.
+        let overlapping: Vec<SampleRange> = (0..49)
+            .map(|k| SampleRange {
+                start: k * 19_200,
+                end: (k * 19_200 + 38_400).min(clip60.len()),
+            })
+            .collect();
+        group.bench_function(
+            format!(
+                "{}/49 overlapping windows of 2.4 s, fresh",
+                set.opensmile_name()
+            ),
+            |b| b.iter(|| black_box(ex.extract_segments_fresh(black_box(&clip60), &overlapping))),
+        );
+        group.bench_function(
+            format!(
+                "{}/49 overlapping windows of 2.4 s, shared",
+                set.opensmile_name()
+            ),
+            |b| {
+                b.iter(|| {
+                    let frames = ex.clip_frames(black_box(&clip60));
+                    black_box(ex.extract_segments_with(&frames, &clip60, &overlapping))
+                })
+            },
         );
         group.bench_function(format!("{}/whole 300 s file", set.opensmile_name()), |b| {
             b.iter(|| black_box(ex.extract(black_box(&clip300))))
