@@ -358,8 +358,13 @@ impl<D: AsRef<[u8]>> Engine<D> {
         let fps = request.fps.unwrap_or_else(|| snap_fps(meta.fps));
         let mut warnings = Vec::new();
 
-        // Timing: pitch peaks → slots.
-        let track = self.tracker.track(clip.samples());
+        // Timing: pitch peaks → slots. The clip's GeMAPS frame analysis does not depend on the
+        // slots, so it runs alongside the pitch tracking.
+        let (tracker, extractor) = (&self.tracker, &self.extractor);
+        let (track, frames) = rayon::join(
+            || tracker.track(clip.samples()),
+            || extractor.clip_frames(clip.samples()),
+        );
         let peaks = PeakSettings {
             prominence_hz: request.peak_prominence,
             min_distance_s: request.peak_min_distance_s,
@@ -379,13 +384,21 @@ impl<D: AsRef<[u8]>> Engine<D> {
             });
         }
 
-        // Features of every slot's window, then the model's predictions.
+        // Features of every slot's window, then the model's predictions. The windows start on
+        // the 10 ms frame grid so that overlapping windows share their frame analysis
+        // (architecture.md §1); the Schedule reports the window as analysed.
         let windows: Vec<SampleRange> = timing
             .slots
             .iter()
-            .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len()))
+            .map(|s| {
+                SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len())
+                    .on_frame_grid()
+            })
             .collect();
-        let features = self.extractor.extract_segments(clip.samples(), &windows);
+        let features = self
+            .extractor
+            .extract_segments_with(&frames, clip.samples(), &windows);
+        drop(frames);
         let predictions = self.model.predict(&features);
 
         // Matching, slot by slot: each choice depends on where the previous stroke ended.
@@ -495,7 +508,14 @@ impl<D: AsRef<[u8]>> Engine<D> {
             .iter()
             .zip(&phases)
             .enumerate()
-            .map(|(index, (c, phase))| self.scheduled(index, c, phase, &timing.slots[c.slot]))
+            .map(|(index, (c, phase))| {
+                let slot = &timing.slots[c.slot];
+                let window = Interval {
+                    start_s: windows[c.slot].start as f64 / f64::from(ANALYSIS_RATE_HZ),
+                    end_s: slot.window.end_s,
+                };
+                self.scheduled(index, c, phase, slot, window)
+            })
             .collect::<Result<_, _>>()?;
         let schedule = Schedule {
             schema: schedule::SCHEMA,
@@ -604,6 +624,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         c: &ChosenStroke,
         phase: &synth::Phases,
         slot: &timing::GestureSlot,
+        window: Interval,
     ) -> Result<ScheduledGesture, PipelineError> {
         let entry = self
             .db
@@ -612,7 +633,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         Ok(ScheduledGesture {
             index,
             pitch_peak_s: slot.pitch_peak_s,
-            window: slot.window,
+            window,
             preparation: Preparation {
                 start_s: phase.preparation.start_s.max(0.0),
                 end_s: phase.preparation.end_s,
