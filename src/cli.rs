@@ -280,14 +280,19 @@ struct GenerateArgs {
 
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let request = args.tuning.request(args.input.max_audio_s)?;
-    let engine = Engine::load(&args.db, &args.model).map_err(Failure::input)?;
+    // Loading (which hashes the database file) and decoding are independent: overlap them.
+    let (engine, clip) = rayon::join(
+        || Engine::load(&args.db, &args.model).map_err(Failure::input),
+        || load_clip(&args.input.audio, args.input.max_audio_s),
+    );
+    let engine = engine?;
     tracing::info!(
         model = engine.model().description.as_str(),
         kind = ?engine.model().kind,
         "model {}",
         args.model.display()
     );
-    let clip = load_clip(&args.input.audio, args.input.max_audio_s)?;
+    let clip = clip?;
     let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
         PipelineError::Internal(message) => Failure::Internal(anyhow::anyhow!(message)),
         other => Failure::input(other),

@@ -13,6 +13,8 @@
 
 use std::fmt::Write as _;
 
+use rayon::prelude::*;
+
 use super::layout::{LayoutError, to_output_layout};
 use super::{Channel, Joint, Motion, Skeleton, SkeletonError};
 
@@ -530,19 +532,38 @@ pub fn write_as_read(motion: &Motion) -> String {
     out.push_str("MOTION\n");
     let _ = writeln!(out, "Frames: {}", motion.frames());
     let _ = writeln!(out, "Frame Time: {}", motion.frame_time_s());
-    for f in 0..motion.frames() {
-        let mut first = true;
-        for v in motion.frame(f) {
-            if !first {
-                out.push(' ');
+    // Formatting the numbers is most of the work (about 0.2 µs each); blocks of frames are
+    // formatted in parallel and joined in order, so the text is the same as sequentially.
+    let blocks: Vec<String> = (0..motion.frames().div_ceil(FRAMES_PER_BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let frames = b * FRAMES_PER_BLOCK..motion.frames().min((b + 1) * FRAMES_PER_BLOCK);
+            let mut text = String::with_capacity(frames.len() * motion.frame(0).len() * 12);
+            for f in frames {
+                write_frame(&mut text, motion.frame(f));
             }
-            first = false;
-            // `{}` on f64 prints the shortest string that parses back to the same value.
-            let _ = write!(out, "{v}");
-        }
-        out.push('\n');
+            text
+        })
+        .collect();
+    for block in &blocks {
+        out.push_str(block);
     }
     out
+}
+
+/// Frames formatted per parallel task by [`write_as_read`].
+const FRAMES_PER_BLOCK: usize = 64;
+
+/// One MOTION line: the channel values separated by spaces.
+fn write_frame(out: &mut String, values: &[f64]) {
+    for (i, v) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(' ');
+        }
+        // `{}` on f64 prints the shortest string that parses back to the same value.
+        let _ = write!(out, "{v}");
+    }
+    out.push('\n');
 }
 
 /// Writes `motion` in the common output layout (`docs/architecture.md` §1).
