@@ -985,23 +985,15 @@ fn sinc_sum(left: &[f64], right: &[f64], d_left: f64, d_right: f64, sin_pi_d: f6
         return 0.0;
     }
     let mut lanes = Lanes::new(d_left, d_right, depth);
-    let mut left_chunks = left.chunks_exact(4);
-    let mut right_chunks = right.rchunks_exact(4);
-    let mut open = 0;
-    for (l, r) in left_chunks.by_ref().zip(right_chunks.by_ref()) {
-        lanes.add(&[l[0], l[1], l[2], l[3], r[3], r[2], r[1], r[0]]);
-        open += 1;
-        if open == FRACTION_TERMS {
-            lanes.settle();
-            open = 0;
-        }
-    }
+    // Whole chunks of four from the far ends; the nearest (depth mod 4) samples per side remain.
+    let whole = depth / 4 * 4;
+    add_chunks(&mut lanes, &left[..whole], &right[depth - whole..]);
     lanes.settle();
     // The nearest samples, fewer than four per side, continue lanes 0… and 4….
-    for (k, &v) in left_chunks.remainder().iter().enumerate() {
+    for (k, &v) in left[whole..].iter().enumerate() {
         lanes.add_one(k, v);
     }
-    for (k, &v) in right_chunks.remainder().iter().rev().enumerate() {
+    for (k, &v) in right[..depth - whole].iter().rev().enumerate() {
         lanes.add_one(4 + k, v);
     }
     let sign_far = if (depth - 1).is_multiple_of(2) {
@@ -1010,6 +1002,105 @@ fn sinc_sum(left: &[f64], right: &[f64], d_left: f64, d_right: f64, sin_pi_d: f6
         -1.0
     };
     sign_far * lanes.alternating_sum() * (0.5 * sin_pi_d) / PI
+}
+
+/// The chunk loop of [`sinc_sum`] over `left` and `right` (whole chunks of four, farthest
+/// first), in 256-bit vectors when the CPU has AVX. Both paths perform the same IEEE operations
+/// in the same order (no fused multiply-add), so they give the same bits.
+fn add_chunks(lanes: &mut Lanes, left: &[f64], right: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `add_chunks_avx` only needs AVX, which the CPU was just found to have.
+        #[allow(unsafe_code)]
+        unsafe {
+            add_chunks_avx(lanes, left, right);
+        }
+        return;
+    }
+    add_chunks_portable(lanes, left, right);
+}
+
+/// [`add_chunks`] on plain arrays: the reference for the vector path.
+fn add_chunks_portable(lanes: &mut Lanes, left: &[f64], right: &[f64]) {
+    let mut open = 0;
+    for (l, r) in left.chunks_exact(4).zip(right.rchunks_exact(4)) {
+        lanes.add(&[l[0], l[1], l[2], l[3], r[3], r[2], r[1], r[0]]);
+        open += 1;
+        if open == FRACTION_TERMS {
+            lanes.settle();
+            open = 0;
+        }
+    }
+}
+
+/// [`add_chunks`] with one AVX register per side and quantity (eight lanes in two registers).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn add_chunks_avx(lanes: &mut Lanes, left: &[f64], right: &[f64]) {
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_div_pd, _mm256_mul_pd, _mm256_set_pd, _mm256_set1_pd,
+        _mm256_setzero_pd, _mm256_sub_pd,
+    };
+    // Lanes side..side + 4 of an array as one register (element k = lane side + k), and back.
+    let load = |a: &[f64; 8], side: usize| -> __m256d {
+        _mm256_set_pd(a[side + 3], a[side + 2], a[side + 1], a[side])
+    };
+    let store = |v: __m256d, a: &mut [f64; 8], side: usize| {
+        let v: [f64; 4] = bytemuck::cast(v);
+        a[side..side + 4].copy_from_slice(&v);
+    };
+    let one = _mm256_set1_pd(1.0);
+    let four = _mm256_set1_pd(4.0);
+    let mut acc = [load(&lanes.acc, 0), load(&lanes.acc, 4)];
+    let mut num = [load(&lanes.num, 0), load(&lanes.num, 4)];
+    let mut den = [load(&lanes.den, 0), load(&lanes.den, 4)];
+    let mut cos_next = [load(&lanes.cos_next, 0), load(&lanes.cos_next, 4)];
+    let mut cos_prev = [load(&lanes.cos_prev, 0), load(&lanes.cos_prev, 4)];
+    let mut u = [load(&lanes.u, 0), load(&lanes.u, 4)];
+    let twice_cos_4h = [
+        _mm256_set1_pd(lanes.twice_cos_4h[0]),
+        _mm256_set1_pd(lanes.twice_cos_4h[4]),
+    ];
+    let mut open = 0;
+    for (l, r) in left.chunks_exact(4).zip(right.rchunks_exact(4)) {
+        let v = [
+            _mm256_set_pd(l[3], l[2], l[1], l[0]),
+            _mm256_set_pd(r[0], r[1], r[2], r[3]),
+        ];
+        for side in 0..2 {
+            // The operations of `Lanes::add`, in its order.
+            let a = _mm256_mul_pd(v[side], _mm256_add_pd(one, cos_next[side]));
+            num[side] = _mm256_add_pd(
+                _mm256_mul_pd(num[side], u[side]),
+                _mm256_mul_pd(a, den[side]),
+            );
+            den[side] = _mm256_mul_pd(den[side], u[side]);
+            let cos = _mm256_sub_pd(
+                _mm256_mul_pd(twice_cos_4h[side], cos_next[side]),
+                cos_prev[side],
+            );
+            cos_prev[side] = cos_next[side];
+            cos_next[side] = cos;
+            u[side] = _mm256_sub_pd(u[side], four);
+        }
+        open += 1;
+        if open == FRACTION_TERMS {
+            for side in 0..2 {
+                acc[side] = _mm256_add_pd(acc[side], _mm256_div_pd(num[side], den[side]));
+                num[side] = _mm256_setzero_pd();
+                den[side] = one;
+            }
+            open = 0;
+        }
+    }
+    for side in 0..2 {
+        store(acc[side], &mut lanes.acc, 4 * side);
+        store(num[side], &mut lanes.num, 4 * side);
+        store(den[side], &mut lanes.den, 4 * side);
+        store(cos_next[side], &mut lanes.cos_next, 4 * side);
+        store(cos_prev[side], &mut lanes.cos_prev, 4 * side);
+        store(u[side], &mut lanes.u, 4 * side);
+    }
 }
 
 /// Terms per lane summed as one fraction before its single division. The denominator is a
@@ -1515,6 +1606,37 @@ mod tests {
         for lag in [1, 50, 213, t.brent_ixmax] {
             let d: f64 = (0..w.len() - lag).map(|j| w[j] * w[j + lag]).sum::<f64>() / w0;
             assert!((t.window_r[lag] - d).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_vector_chunk_loop_gives_the_portable_bits() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("skipped: this CPU has no AVX, so both paths are the portable one");
+            return;
+        }
+        let y: Vec<f64> = noise(2_000, 5).into_iter().map(f64::from).collect();
+        for (depth, d) in [(4, 0.5), (70, 0.25), (70, 0.999), (33, 1e-9), (700, 0.3)] {
+            let (left, right) = (&y[..depth], &y[depth..2 * depth]);
+            let whole = depth / 4 * 4;
+            let mut portable = Lanes::new(d, 1.0 - d, depth);
+            add_chunks_portable(&mut portable, &left[..whole], &right[depth - whole..]);
+            let mut dispatched = Lanes::new(d, 1.0 - d, depth);
+            add_chunks(&mut dispatched, &left[..whole], &right[depth - whole..]);
+            for (a, b) in [
+                (portable.acc, dispatched.acc),
+                (portable.num, dispatched.num),
+                (portable.den, dispatched.den),
+                (portable.cos_next, dispatched.cos_next),
+                (portable.u, dispatched.u),
+            ] {
+                assert_eq!(
+                    a.map(f64::to_bits),
+                    b.map(f64::to_bits),
+                    "depth {depth}, d {d}"
+                );
+            }
         }
     }
 
