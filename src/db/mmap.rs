@@ -1,4 +1,5 @@
-//! Opening a table file through a read-only memory map: the one `unsafe` call in the crate.
+//! Opening a table file through a read-only memory map: one of the crate's three `unsafe` calls
+//! (the others call AVX-compiled loops in `pitch.rs` and `gemaps/formants.rs`).
 
 use std::fs::File;
 use std::path::Path;

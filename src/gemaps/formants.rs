@@ -88,20 +88,8 @@ impl FormantAnalyzer {
         // here (an FFT resampler in double precision measurably lowers the agreement). Every
         // output sample accumulates its terms in the reference's order; the loop runs across
         // output samples so that it vectorises without changing any sample's arithmetic.
-        let n_out = self.n_out;
         let y = &mut s.y;
-        y.fill(spec[0].re as f32);
-        for m in 1..self.n_bins {
-            let re = spec[m].re as f32;
-            // openSMILE's FFT stores the imaginary part with the opposite sign.
-            let im = -(spec[m].im as f32);
-            let cos = &self.cos[m * n_out..(m + 1) * n_out];
-            let sin = &self.sin[m * n_out..(m + 1) * n_out];
-            for ((acc, &c), &sn) in y.iter_mut().zip(cos).zip(sin) {
-                *acc += re * c;
-                *acc += im * sn;
-            }
-        }
+        resample(y, &spec[..self.n_bins], &self.cos, &self.sin);
         let half = (NFFT20 / 2) as f32;
         for v in y.iter_mut() {
             *v /= half;
@@ -151,6 +139,47 @@ impl FormantAnalyzer {
 impl Default for FormantAnalyzer {
     fn default() -> Self {
         Self::new()
+    }
+}
+
+/// The band-limited resampling of [`FormantAnalyzer::frame`]: `y[i] = Re X0 + Σ_m (Re X_m ·
+/// cos[m][i] − Im X_m · sin[m][i])`, in AVX registers when the CPU has it. Both paths compile
+/// the same loop (separate multiply and add, no fused multiply-add), so they give the same bits.
+fn resample(y: &mut [f32], spec: &[Complex<f64>], cos: &[f32], sin: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: `resample_avx` only needs AVX, which the CPU was just found to have.
+        #[allow(unsafe_code)]
+        unsafe {
+            resample_avx(y, spec, cos, sin);
+        }
+        return;
+    }
+    resample_portable(y, spec, cos, sin);
+}
+
+/// [`resample`] compiled for AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn resample_avx(y: &mut [f32], spec: &[Complex<f64>], cos: &[f32], sin: &[f32]) {
+    resample_portable(y, spec, cos, sin);
+}
+
+/// [`resample`] for any CPU; inlined into [`resample_avx`] to be compiled again there.
+#[inline(always)]
+fn resample_portable(y: &mut [f32], spec: &[Complex<f64>], cos: &[f32], sin: &[f32]) {
+    let n_out = y.len();
+    y.fill(spec[0].re as f32);
+    for (m, bin) in spec.iter().enumerate().skip(1) {
+        let re = bin.re as f32;
+        // openSMILE's FFT stores the imaginary part with the opposite sign.
+        let im = -(bin.im as f32);
+        let cos = &cos[m * n_out..(m + 1) * n_out];
+        let sin = &sin[m * n_out..(m + 1) * n_out];
+        for ((acc, &c), &sn) in y.iter_mut().zip(cos).zip(sin) {
+            *acc += re * c;
+            *acc += im * sn;
+        }
     }
 }
 
@@ -523,6 +552,25 @@ mod tests {
             "{a:?}"
         );
         assert!(a[2..].iter().all(|v| v.abs() < 1e-4), "{a:?}");
+    }
+
+    #[test]
+    fn the_avx_resampler_gives_the_portable_bits() {
+        #[cfg(target_arch = "x86_64")]
+        if !std::arch::is_x86_feature_detected!("avx") {
+            eprintln!("skipped: this CPU has no AVX, so both paths are the portable one");
+            return;
+        }
+        let analyzer = FormantAnalyzer::new();
+        let spec: Vec<Complex<f64>> = (0..analyzer.n_bins)
+            .map(|m| Complex::new((m as f64 * 0.37).sin() * 3.0, (m as f64 * 1.3).cos()))
+            .collect();
+        let mut portable = vec![0.0f32; analyzer.n_out];
+        resample_portable(&mut portable, &spec, &analyzer.cos, &analyzer.sin);
+        let mut dispatched = vec![0.0f32; analyzer.n_out];
+        resample(&mut dispatched, &spec, &analyzer.cos, &analyzer.sin);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&portable), bits(&dispatched));
     }
 
     #[test]
