@@ -549,7 +549,9 @@ components:
       properties:
         index: {type: integer, minimum: 0}
         pitch_peak_s: {type: number}
-        window: {$ref: '#/components/schemas/Interval'}
+        window:
+          description: The slot's feature window as analysed — twice the distance to the nearest other peak, its start then moved by at most 5 ms onto the 10 ms frame grid (docs/architecture.md §1).
+          allOf: [{$ref: '#/components/schemas/Interval'}]
         preparation:
           type: object
           required: [start_s, end_s, from]
