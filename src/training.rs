@@ -178,9 +178,14 @@ pub fn training_set(
         order.sort_by(|&a, &b| peaks[a].total_cmp(&peaks[b]));
         let sorted_peaks: Vec<f64> = order.iter().map(|&i| peaks[i]).collect();
         let slots = slots_at_peaks(&sorted_peaks, duration_s);
+        // The windows `generate` analyses (start on the 10 ms grid), so that a model is fitted
+        // to exactly the features it will be given.
         let windows: Vec<SampleRange> = slots
             .iter()
-            .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len()))
+            .map(|s| {
+                SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len())
+                    .on_frame_grid()
+            })
             .collect();
         let features = extractor.extract_segments(clip.samples(), &windows);
         for (slot_index, &i) in order.iter().enumerate() {
