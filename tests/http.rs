@@ -878,18 +878,9 @@ async fn beyond_workers_plus_queue_the_answer_is_an_immediate_503_and_the_rest_c
         (StatusCode::SERVICE_UNAVAILABLE, "overloaded".into())
     );
     // Admission comes before the body: a body that never arrives is refused just as fast.
-    let endless = futures_util::stream::pending::<Result<Vec<u8>, std::io::Error>>();
-    let refused = tokio::time::timeout(
-        Duration::from_secs(2),
-        app.client
-            .post(app.url("/v1/gestures"))
-            .header("content-type", "audio/wav")
-            .body(reqwest::Body::wrap_stream(endless))
-            .send(),
-    )
-    .await
-    .expect("503 without waiting for the body")
-    .unwrap();
+    let refused = post_endless_body(&app, Duration::from_secs(2))
+        .await
+        .expect("503 without waiting for the body");
     assert_eq!(refused.status(), StatusCode::SERVICE_UNAVAILABLE);
     // Health stays green while saturated.
     assert_eq!(app.get("/healthz").await.status(), StatusCode::OK);
@@ -898,6 +889,18 @@ async fn beyond_workers_plus_queue_the_answer_is_an_immediate_503_and_the_rest_c
         assert_eq!(request.await.unwrap().unwrap().status(), StatusCode::OK);
     }
     assert_eq!(app.post_wav("", wav).await.status(), StatusCode::OK);
+}
+
+/// POSTs a WAV upload whose body never arrives; `None` if no response came within `wait`.
+async fn post_endless_body(app: &TestApp, wait: Duration) -> Option<reqwest::Response> {
+    let endless = futures_util::stream::pending::<Result<Vec<u8>, std::io::Error>>();
+    let sent = app
+        .client
+        .post(app.url("/v1/gestures"))
+        .header("content-type", "audio/wav")
+        .body(reqwest::Body::wrap_stream(endless))
+        .send();
+    Some(tokio::time::timeout(wait, sent).await.ok()?.unwrap())
 }
 
 #[tokio::test]
@@ -927,18 +930,9 @@ async fn the_deadline_counts_queue_time_and_gives_504() {
         );
     }
     // The upload counts too: a body that never finishes ends at the deadline.
-    let endless = futures_util::stream::pending::<Result<Vec<u8>, std::io::Error>>();
-    let slow = tokio::time::timeout(
-        Duration::from_secs(5),
-        app.client
-            .post(app.url("/v1/gestures"))
-            .header("content-type", "audio/wav")
-            .body(reqwest::Body::wrap_stream(endless))
-            .send(),
-    )
-    .await
-    .expect("504 at the deadline")
-    .unwrap();
+    let slow = post_endless_body(&app, Duration::from_secs(5))
+        .await
+        .expect("504 at the deadline");
     assert_eq!(slow.status(), StatusCode::GATEWAY_TIMEOUT);
 }
 

@@ -40,6 +40,20 @@ struct GridSegment {
     n60: usize,
 }
 
+impl GridSegment {
+    /// Segment `index` over samples `start..end`, `start` on the frame grid.
+    fn new(index: usize, start: usize, end: usize) -> Self {
+        Self {
+            index,
+            g0: start / HOP,
+            start,
+            end,
+            n20: frame_count(end - start, LEN20),
+            n60: frame_count(end - start, LEN60),
+        }
+    }
+}
+
 /// Stateless results of the 60 ms frames.
 #[derive(Clone, Copy, Default)]
 struct Long {
@@ -104,14 +118,7 @@ fn split(
         let end = r.end.min(clip_len);
         let start = r.start.min(end);
         if start % HOP == 0 && end - start >= MIN_SAMPLES {
-            grid.push(GridSegment {
-                index,
-                g0: start / HOP,
-                start,
-                end,
-                n20: frame_count(end - start, LEN20),
-                n60: frame_count(end - start, LEN60),
-            });
+            grid.push(GridSegment::new(index, start, end));
         } else {
             other.push((index, start, end));
         }
@@ -557,14 +564,7 @@ mod tests {
         let grid: Vec<GridSegment> = [(0, 24_000), (8_000, 40_000), (16_160, 30_000)]
             .iter()
             .enumerate()
-            .map(|(index, &(start, end))| GridSegment {
-                index,
-                g0: start / HOP,
-                start,
-                end,
-                n20: frame_count(end - start, LEN20),
-                n60: frame_count(end - start, LEN60),
-            })
+            .map(|(index, &(start, end))| GridSegment::new(index, start, end))
             .collect();
         assert!(clip.len() >= 40_000);
         for cache in [0, MAG_CACHE_FRAMES] {
