@@ -190,10 +190,17 @@ fn lpc_f32(y: &[f32]) -> [f32; ORDER] {
     // Each lag accumulates y[i]·y[i − lag] for ascending i, as the reference does; the lags run
     // side by side so that their independent sums overlap in the pipeline.
     let mut r = [0.0f32; ORDER + 1];
-    for i in 0..y.len() {
-        let yi = y[i];
-        for lag in 0..=ORDER.min(i) {
-            r[lag] += yi * y[i - lag];
+    let head = y.len().min(ORDER);
+    for i in 0..head {
+        for lag in 0..=i {
+            r[lag] += y[i] * y[i - lag];
+        }
+    }
+    // From sample ORDER on every lag takes a term: a fixed-width body the compiler unrolls.
+    for w in y.windows(ORDER + 1) {
+        let yi = w[ORDER];
+        for (lag, acc) in r.iter_mut().enumerate() {
+            *acc += yi * w[ORDER - lag];
         }
     }
     let mut a = [0.0f32; ORDER];
@@ -443,24 +450,42 @@ fn qr_companion<const N: usize>(m: &mut [[f64; N]; N]) -> Option<[(f64, f64); N]
             x = p / s;
             r /= p;
             q /= p;
-            for j in k..=n {
-                p = h!(k, j) + q * h!(k + 1, j);
-                if not_last {
-                    p += r * h!(k + 2, j);
-                    h!(k + 2, j) -= p * z;
+            // The reflection on rows k, k + 1 (and k + 2), columns k..=n, then on columns k,
+            // k + 1 (and k + 2) of rows e..=jmax: the same operations as element-wise indexing,
+            // over slices so that the row loop needs no bounds checks and vectorises.
+            let (upper, lower) = m.split_at_mut(k);
+            let row_k = &mut upper[k - 1][k - 1..n];
+            let (row_k1, lower) = lower.split_at_mut(1);
+            let row_k1 = &mut row_k1[0][k - 1..n];
+            if not_last {
+                let row_k2 = &mut lower[0][k - 1..n];
+                for ((a, b), c) in row_k.iter_mut().zip(row_k1).zip(row_k2) {
+                    let p = *a + q * *b + r * *c;
+                    *c -= p * z;
+                    *b -= p * y;
+                    *a -= p * x;
                 }
-                h!(k + 1, j) -= p * y;
-                h!(k, j) -= p * x;
+            } else {
+                for (a, b) in row_k.iter_mut().zip(row_k1) {
+                    let p = *a + q * *b;
+                    *b -= p * y;
+                    *a -= p * x;
+                }
             }
             let jmax = if k + 3 < n { k + 3 } else { n };
-            for i in e..=jmax {
-                p = x * h!(i, k) + y * h!(i, k + 1);
+            for row in &mut m[e - 1..jmax] {
                 if not_last {
-                    p += z * h!(i, k + 2);
-                    h!(i, k + 2) -= p * r;
+                    if let [a, b, c, ..] = &mut row[k - 1..] {
+                        let p = x * *a + y * *b + z * *c;
+                        *c -= p * r;
+                        *b -= p * q;
+                        *a -= p;
+                    }
+                } else if let [a, b, ..] = &mut row[k - 1..] {
+                    let p = x * *a + y * *b;
+                    *b -= p * q;
+                    *a -= p;
                 }
-                h!(i, k + 1) -= p * q;
-                h!(i, k) -= p;
             }
         }
     }

@@ -256,13 +256,14 @@ const N_HARM: usize = 100;
 const N_BINS: usize = NFFT60 / 2 + 1;
 const BIN_HZ: f64 = RATE_HZ / NFFT60 as f64;
 
-#[derive(Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Harmonic {
     bin: i64,
     freq_interp: f64,
     magnitude: f64,
     mag_interp: f64,
-    log_rel: f64,
+    /// Merged into the previous harmonic (same bin): no peak, level −201 dB.
+    merged: bool,
 }
 
 /// cHarmonics with its inverse FFT plan.
@@ -312,27 +313,32 @@ impl HarmonicsAnalyzer {
         let hnr_db = self.hnr(mag, f0, s);
         let h = &mut s.h;
         find_harmonic_peaks(mag, f0, h);
-        // Log levels relative to the raw magnitude of harmonic 0 (F0 itself).
-        let m0 = h[0].magnitude as f32;
-        let log_rel = m0 != 0.0;
-        let lm0 = (m0 as f64).log10();
-        h[0].log_rel = 0.0;
+        // A harmonic in the same bin as the one before it is merged away (the comparison sees
+        // the previous entry after its own merge, as in the reference).
         for i in 1..N_HARM {
-            h[i].log_rel = if !log_rel {
-                -201.0
-            } else if h[i].mag_interp > 0.0 {
-                (20.0 * (h[i].mag_interp.log10() - lm0)).max(-200.0)
-            } else {
-                -200.0
-            };
             if h[i].bin == h[i - 1].bin {
                 h[i] = Harmonic {
-                    bin: 0,
-                    log_rel: -201.0,
+                    merged: true,
                     ..Harmonic::default()
                 };
             }
         }
+        // Log levels relative to the raw magnitude of harmonic 0 (F0 itself). Only harmonics 1,
+        // 2 and those nearest the formants are used, so only their levels are computed.
+        let m0 = h[0].magnitude as f32;
+        let lm0 = (m0 as f64).log10();
+        let level = |i: usize| {
+            let hi = &h[i];
+            if i == 0 {
+                0.0
+            } else if m0 == 0.0 || hi.merged {
+                -201.0
+            } else if hi.mag_interp > 0.0 {
+                (20.0 * (hi.mag_interp.log10() - lm0)).max(-200.0)
+            } else {
+                -200.0
+            }
+        };
         let mut fidx = [-1i64; 3];
         for (f, idx) in fidx.iter_mut().enumerate() {
             let c = formants_hz[f] as f32;
@@ -346,16 +352,16 @@ impl HarmonicsAnalyzer {
                 }
             }
         }
-        let h1_h2 = (h[1].log_rel - h[2].log_rel).clamp(-201.0, 201.0);
+        let h1_h2 = (level(1) - level(2)).clamp(-201.0, 201.0);
         let h1_a3 = if fidx[2] >= 0 {
-            h[1].log_rel - h[fidx[2] as usize].log_rel
+            level(1) - level(fidx[2] as usize)
         } else {
-            h[1].log_rel - 201.0
+            level(1) - 201.0
         }
         .clamp(-201.0, 201.0);
         let mut formant_amp = [0.0; 3];
         for (a, &i) in formant_amp.iter_mut().zip(&fidx) {
-            *a = if i >= 0 { h[i as usize].log_rel } else { 0.0 };
+            *a = if i >= 0 { level(i as usize) } else { 0.0 };
         }
         Harmonics {
             hnr_db,
@@ -473,13 +479,29 @@ fn freq_to_bin(freq: f32, start: i64) -> i64 {
     if fb - freq > freq - fprev { b - 1 } else { b }
 }
 
+/// The peak of each harmonic of `f0` in `mag` (openSMILE's search).
 fn find_harmonic_peaks(mag: &[f64], f0: f64, h: &mut [Harmonic]) {
+    find_harmonic_peaks_from(mag, f0, h, true);
+}
+
+/// [`find_harmonic_peaks`]; with `stop_at_last_bin`, the search ends at the first harmonic at or
+/// above the last bin (the Nyquist frequency). From there on the full search finds no peak for
+/// any harmonic: its candidate bin is 0 (the bin search's "beyond the last bin"), bin 0 is never
+/// a harmonic peak, and the neighbourhood scan is empty, so the entry is the empty harmonic —
+/// which the rest get directly. The tests compare both ways.
+fn find_harmonic_peaks_from(mag: &[f64], f0: f64, h: &mut [Harmonic], stop_at_last_bin: bool) {
+    let last_bin_hz = (N_BINS - 1) as f64 * BIN_HZ;
     let f0 = f0 as f32;
     let n_bins = mag.len() as i64;
     let mut last_bin = freq_to_bin(0.5 * f0, 1);
     let first_bin = freq_to_bin(0.5 * f0, last_bin);
-    for (i, hi) in h.iter_mut().enumerate() {
+    for i in 0..h.len() {
         let fi = i as f32;
+        if stop_at_last_bin && f64::from((fi + 1.0) * f0) >= last_bin_hz {
+            h[i..].fill(Harmonic::default());
+            return;
+        }
+        let hi = &mut h[i];
         let cand = freq_to_bin((fi + 1.0) * f0, last_bin);
         let mut peak = -1i64;
         if is_peak(mag, cand) {
@@ -521,12 +543,11 @@ fn find_harmonic_peaks(mag: &[f64], f0: f64, h: &mut [Harmonic]) {
                 freq_interp: fx as f32 as f64,
                 magnitude: mag[p],
                 mag_interp: my as f32 as f64,
-                log_rel: -201.0,
+                merged: false,
             };
         } else {
             *hi = Harmonic {
                 bin: cand,
-                log_rel: -201.0,
                 ..Harmonic::default()
             };
         }
@@ -550,6 +571,32 @@ mod tests {
                     * 0.2
             })
             .collect()
+    }
+
+    #[test]
+    fn the_harmonic_search_may_stop_at_the_last_bin() {
+        // Spectra with peaks everywhere (noise) and F0 from 50 to 1000 Hz, including F0s whose
+        // harmonics land exactly on the last bin (8000 Hz = 512 bins).
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut noise = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let exact = [8000.0 / 16.0, 8000.0 / 40.0, 8000.0 / 53.0, 8000.0 / 100.0];
+        for trial in 0..400 {
+            let mag: Vec<f64> = (0..N_BINS).map(|_| noise()).collect();
+            let f0 = match exact.get(trial % 10) {
+                Some(&f) if trial % 3 == 0 => f,
+                _ => 50.0 + 950.0 * noise(),
+            };
+            let mut fast = vec![Harmonic::default(); N_HARM];
+            let mut full = vec![Harmonic::default(); N_HARM];
+            find_harmonic_peaks_from(&mag, f0, &mut fast, true);
+            find_harmonic_peaks_from(&mag, f0, &mut full, false);
+            assert_eq!(fast, full, "f0 {f0}");
+        }
     }
 
     #[test]
