@@ -11,13 +11,23 @@
 use std::io::Cursor;
 
 use rubato::audioadapter_buffers::direct::InterleavedSlice;
-use rubato::{Fft, FixedSync, Resampler};
+use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 
 /// The rate every analysis stage works at.
 pub const ANALYSIS_RATE_HZ: u32 = 16_000;
 
 /// The lowest source rate accepted: below it, speech loses the band the features describe.
 pub const MIN_SOURCE_RATE_HZ: u32 = 8_000;
+
+/// The highest source rate accepted (the top of professional audio). The resampler's plan grows
+/// with the rate (for rates sharing few factors with 16 kHz, with the rate itself), so an
+/// unbounded header value could make a tiny file ask for gigabytes.
+pub const MAX_SOURCE_RATE_HZ: u32 = 384_000;
+
+/// The largest sample magnitude accepted (full scale is 1): 60 dB above full scale. Float WAV
+/// can hold larger values, but they are not recorded sound, and near the float range they
+/// overflow the resampler's FFT.
+pub const MAX_SAMPLE_MAGNITUDE: f32 = 1000.0;
 
 /// The shortest clip accepted, in seconds.
 pub const MIN_DURATION_S: f64 = 0.1;
@@ -110,14 +120,17 @@ pub enum AudioError {
         /// The clip's duration.
         duration_s: f64,
     },
-    /// A float sample that is NaN or infinite.
-    #[error("sample {index} (at {time_s:.3} s) is {value}; samples must be finite")]
+    /// A float sample that is NaN, infinite or beyond [`MAX_SAMPLE_MAGNITUDE`].
+    #[error(
+        "sample {index} (at {time_s:.3} s) is {value:e}; samples must be finite and at most \
+         {MAX_SAMPLE_MAGNITUDE} in magnitude (full scale is 1)"
+    )]
     InvalidSamples {
         /// Index of the first bad sample frame.
         index: u64,
         /// Its time in seconds.
         time_s: f64,
-        /// The value found (NaN or ±inf).
+        /// The value found.
         value: f32,
     },
     /// The source rate is below [`MIN_SOURCE_RATE_HZ`].
@@ -147,6 +160,12 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
         return Err(AudioError::SampleRateTooLow {
             rate_hz: spec.sample_rate,
         });
+    }
+    if spec.sample_rate > MAX_SOURCE_RATE_HZ {
+        return Err(AudioError::UnsupportedEncoding(format!(
+            "sample rate {} Hz; at most {MAX_SOURCE_RATE_HZ} Hz is supported",
+            spec.sample_rate
+        )));
     }
     let channels = usize::from(spec.channels);
     let declared = u64::from(reader.len());
@@ -193,7 +212,11 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
             )));
         }
     };
-    if let Some((index, &value)) = mono.iter().enumerate().find(|(_, s)| !s.is_finite()) {
+    if let Some((index, &value)) = mono
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !s.is_finite() || s.abs() > MAX_SAMPLE_MAGNITUDE)
+    {
         return Err(AudioError::InvalidSamples {
             index: index as u64,
             time_s: index as f64 / f64::from(spec.sample_rate),
@@ -293,11 +316,18 @@ fn resample_to_analysis_rate(mono: Vec<f32>, rate_hz: u32) -> Vec<f32> {
         return mono;
     }
     let n_in = mono.len();
-    let mut resampler = Fft::<f32>::new(
+    // Four FFT blocks per chunk of at least 1024 frames (rubato's default); above 48 kHz the
+    // chunk grows with the rate, so that a block keeps its length in output samples and the
+    // anti-aliasing filter its flat pass band (with 256-frame blocks, 384 kHz lost 1.7 % at
+    // 440 Hz).
+    let chunk = 1024 * (rate_hz as usize).div_ceil(48_000);
+    let mut resampler = Fft::<f32>::new_custom(
         rate_hz as usize,
         ANALYSIS_RATE_HZ as usize,
-        1024,
+        chunk,
+        4,
         1,
+        WindowFunction::BlackmanHarris2,
         FixedSync::Input,
     )
     .expect("rates were validated as non-zero and the chunk size is fixed");
@@ -488,7 +518,17 @@ mod tests {
 
     #[test]
     fn resampling_keeps_a_sine_frequency_level_and_timing() {
-        for rate in [8_000u32, 11_025, 22_050, 44_100, 48_000] {
+        for rate in [
+            8_000u32,
+            11_025,
+            22_050,
+            44_100,
+            48_000,
+            96_000,
+            192_000,
+            352_800,
+            MAX_SOURCE_RATE_HZ,
+        ] {
             let spec = hound::WavSpec {
                 channels: 1,
                 sample_rate: rate,
@@ -511,6 +551,61 @@ mod tests {
             );
             assert!(delay.abs() < 1.0, "{rate} Hz: delayed by {delay} samples");
             assert!(residual < 1e-3, "{rate} Hz: {residual} RMS not at 440 Hz");
+        }
+    }
+
+    #[test]
+    fn float_samples_far_beyond_full_scale_are_refused() {
+        // 3e38 is finite but overflowed the resampler's FFT (a panic, before this check).
+        let spec = hound::WavSpec {
+            channels: 2,
+            sample_rate: 44_100,
+            bits_per_sample: 32,
+            sample_format: hound::SampleFormat::Float,
+        };
+        let signal = sine(44_100, 150.0, 0.5, 3e38);
+        let bytes = wav_bytes(spec, |w| {
+            for &s in &signal {
+                w.write_sample(s as f32).unwrap();
+                w.write_sample(s as f32).unwrap();
+            }
+        });
+        match decode(&bytes, &DecodeLimits::default()) {
+            Err(e @ AudioError::InvalidSamples { .. }) => {
+                assert!(e.to_string().contains("at most 1000 in magnitude"), "{e}")
+            }
+            other => panic!("expected InvalidSamples, got {other:?}"),
+        }
+        // Loud but plausible float audio (20 dB over full scale) still decodes.
+        let loud = sine(44_100, 150.0, 0.5, 10.0);
+        let bytes = wav_bytes(spec, |w| {
+            for &s in &loud {
+                w.write_sample(s as f32).unwrap();
+                w.write_sample(s as f32).unwrap();
+            }
+        });
+        assert!(decode(&bytes, &DecodeLimits::default()).is_ok());
+    }
+
+    #[test]
+    fn sample_rates_above_the_maximum_are_refused_before_any_work() {
+        // A 0.1 s file declaring 30 MHz used to plan a resampler of gigabytes.
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: 30_000_001,
+            bits_per_sample: 8,
+            sample_format: hound::SampleFormat::Int,
+        };
+        let bytes = wav_bytes(spec, |w| {
+            for i in 0..3_000_001 {
+                w.write_sample((i % 200) as i8 - 100).unwrap();
+            }
+        });
+        match decode(&bytes, &DecodeLimits::default()) {
+            Err(AudioError::UnsupportedEncoding(m)) => {
+                assert!(m.contains("30000001 Hz") && m.contains("384000"), "{m}")
+            }
+            other => panic!("expected UnsupportedEncoding, got {other:?}"),
         }
     }
 

@@ -808,15 +808,16 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
     if args.json {
         #[derive(Serialize)]
         struct Inspect<'a> {
-            id: String,
             #[serde(flatten)]
-            summary: &'a crate::db::Summary,
+            description: crate::db::Description,
             #[serde(skip_serializing_if = "Option::is_none")]
             gestures: Option<&'a [crate::db::GestureEntry]>,
         }
         let value = Inspect {
-            id: db.content_id(),
-            summary: &summary,
+            description: crate::db::Description {
+                id: db.content_id(),
+                summary,
+            },
             gestures: args.gestures.then_some(gestures.as_slice()),
         };
         return write_json(None, &value);

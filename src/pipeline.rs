@@ -832,7 +832,11 @@ impl GestureService for Engine<memmap2::Mmap> {
     }
 
     fn database_json(&self) -> serde_json::Value {
-        serde_json::to_value(self.db.summary()).unwrap_or_default()
+        serde_json::to_value(crate::db::Description {
+            id: self.db_id.clone(),
+            summary: self.db.summary(),
+        })
+        .unwrap_or_default()
     }
 
     fn gesture_json(&self, id: u32) -> Option<serde_json::Value> {

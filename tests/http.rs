@@ -789,6 +789,8 @@ async fn health_readiness_metrics_and_openapi() {
         "http_request_duration_seconds_bucket{method=\"POST\",route=\"/v1/gestures\",status=\"200\"",
         "expressgesture_queue_depth",
         "expressgesture_busy_workers",
+        "expressgesture_workers",
+        "expressgesture_queue_capacity",
     ] {
         assert!(metrics.contains(needle), "{needle} missing from\n{metrics}");
     }

@@ -37,7 +37,7 @@ pub mod reader;
 pub use builder::{StrokeRow, TableBuilder};
 pub use format::FORMAT_VERSION;
 pub use mmap::open_mmap;
-pub use reader::{GestureDb, GestureEntry, StrokeMotion, Summary};
+pub use reader::{Description, GestureDb, GestureEntry, StrokeMotion, Summary};
 
 use crate::motion::{BodySpace, JointRoles, Skeleton};
 use crate::params::PARAMETER_COUNT;

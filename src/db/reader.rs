@@ -119,7 +119,17 @@ pub struct SourceSummary {
     pub gestures: u64,
 }
 
-/// What `db inspect --json` prints.
+/// The database as `db inspect --json` and `GET /v1/database` show it: its id, then the summary.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Description {
+    /// `sha256:` of the file ([`GestureDb::content_id`]).
+    pub id: String,
+    /// Everything else.
+    #[serde(flatten)]
+    pub summary: Summary,
+}
+
+/// What `db inspect --json` prints after the id.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Summary {
     /// Format version.

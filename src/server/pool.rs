@@ -37,8 +37,6 @@ impl WorkerPool {
     /// A pool of `workers` (≥ 1) engine threads and `queue` waiting places.
     pub fn new(workers: usize, queue: usize) -> Arc<Self> {
         let workers = workers.max(1);
-        metrics::gauge!("expressgesture_workers").set(workers as f64);
-        metrics::gauge!("expressgesture_queue_capacity").set(queue as f64);
         Arc::new(Self {
             admission: Arc::new(Semaphore::new(workers + queue)),
             workers: Arc::new(Semaphore::new(workers)),

@@ -135,6 +135,10 @@ impl AppState {
     /// The Prometheus text exposition.
     pub fn render_metrics(&self) -> String {
         let pool = self.pool();
+        // Set at every scrape, from this state's pool: a gauge set before the recorder was
+        // installed would be lost, and several servers in one process share the recorder.
+        metrics::gauge!("expressgesture_workers").set(pool.worker_count() as f64);
+        metrics::gauge!("expressgesture_queue_capacity").set(pool.queue_capacity() as f64);
         metrics::gauge!("expressgesture_queue_depth").set(pool.queue_depth() as f64);
         metrics::gauge!("expressgesture_busy_workers").set(pool.busy_workers() as f64);
         self.inner.metrics.render()
