@@ -109,6 +109,7 @@ paths:
           content:
             application/json:
               schema: {type: object, additionalProperties: true}
+        '400': {$ref: '#/components/responses/BadRequest'}
         '401': {$ref: '#/components/responses/Unauthorized'}
         '406': {$ref: '#/components/responses/NotAcceptable'}
         '500': {$ref: '#/components/responses/Internal'}
@@ -163,6 +164,7 @@ paths:
                   kind: {type: string, enum: [prior, trained]}
                   feature_set: {type: string}
                 additionalProperties: true
+        '400': {$ref: '#/components/responses/BadRequest'}
         '401': {$ref: '#/components/responses/Unauthorized'}
         '406': {$ref: '#/components/responses/NotAcceptable'}
         '500': {$ref: '#/components/responses/Internal'}

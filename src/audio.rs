@@ -122,8 +122,9 @@ pub enum AudioError {
     },
     /// A float sample that is NaN, infinite or beyond [`MAX_SAMPLE_MAGNITUDE`].
     #[error(
-        "sample {index} (at {time_s:.3} s) is {value:e}; samples must be finite and at most \
-         {MAX_SAMPLE_MAGNITUDE} in magnitude (full scale is 1)"
+        "sample {index} (at {time_s:.3} s) is {}; samples must be finite and at most \
+         {MAX_SAMPLE_MAGNITUDE} in magnitude (full scale is 1)",
+        crate::readable_number(f64::from(*.value))
     )]
     InvalidSamples {
         /// Index of the first bad sample frame.

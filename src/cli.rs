@@ -610,7 +610,10 @@ fn read_segments(
     let bad = |line: usize, msg: String| {
         Failure::Input(anyhow::anyhow!("{} line {line}: {msg}", path.display()))
     };
+    // A byte-order mark (spreadsheets' "CSV UTF-8") is not part of the header.
     let mut lines = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(&text)
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
@@ -962,11 +965,25 @@ fn positive_seconds(text: &str) -> Result<f64, String> {
 
 /// The chain of causes on one line: `a: b: c`.
 fn one_line(error: &anyhow::Error) -> String {
-    format!("{error:#}").replace('\n', " ")
+    // The causes in order, skipping any that an outer message already quotes (several errors
+    // carry their source in their own text as well as in the chain).
+    let mut line = String::new();
+    for cause in error.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line.replace('\n', " ")
 }
 
 /// clap's own message for `--help`/`--version` (exit 0) or a usage error (exit 2), with the
-/// `error: …` line moved to the end so that it is the last line on stderr, as for every failure.
+/// `error: …` line (and the indented lines that complete it) moved to the end as one line, so
+/// that the last line on stderr says what is wrong, as for every failure.
 fn report_usage_error(error: clap::Error) -> ExitCode {
     if !error.use_stderr() {
         // --help or --version: the "error" is the requested text.
@@ -974,19 +991,39 @@ fn report_usage_error(error: clap::Error) -> ExitCode {
         return ExitCode::SUCCESS;
     }
     let rendered = error.render().to_string();
-    let mut lines: Vec<&str> = rendered.lines().collect();
-    let first = if lines.is_empty() {
-        String::from("error: invalid arguments")
-    } else {
-        lines.remove(0).to_owned()
-    };
-    let rest = lines.join("\n");
-    let rest = rest.trim();
+    let (rest, last) = usage_error_lines(&rendered, error.kind());
     if !rest.is_empty() {
         eprintln!("{rest}");
     }
-    eprintln!("{first}");
+    eprintln!("{last}");
     ExitCode::from(2)
+}
+
+/// Splits clap's rendering into the text to print first and the one `error: …` line to end on.
+fn usage_error_lines(rendered: &str, kind: clap::error::ErrorKind) -> (String, String) {
+    let lines: Vec<&str> = rendered.lines().collect();
+    let Some(at) = lines.iter().position(|l| l.starts_with("error:")) else {
+        // clap showed the help instead of an error (no subcommand given).
+        let last = match kind {
+            clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            | clap::error::ErrorKind::MissingSubcommand => {
+                "error: a subcommand is required (listed above)"
+            }
+            _ => "error: invalid arguments (see above)",
+        };
+        return (rendered.trim().to_owned(), last.to_owned());
+    };
+    let mut last = lines[at].trim_end().to_owned();
+    let mut end = at + 1;
+    while end < lines.len() && lines[end].starts_with(char::is_whitespace) {
+        if !lines[end].trim().is_empty() {
+            last.push(' ');
+            last.push_str(lines[end].trim());
+        }
+        end += 1;
+    }
+    let rest: Vec<&str> = lines[..at].iter().chain(&lines[end..]).copied().collect();
+    (rest.join("\n").trim().to_owned(), last)
 }
 
 /// Logs to stderr at `warn`, raised by `-v`; `RUST_LOG` overrides both.
@@ -1002,6 +1039,7 @@ fn init_tracing(verbose: u8) {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_target(false)
         .try_init();
 }

@@ -58,3 +58,13 @@ pub mod cli;
 // Front end: the HTTP service (axum/tokio) over the pipeline; the only module besides the CLI that
 // knows about networking and async.
 pub mod server;
+
+/// A number for an error message: plain when it is of everyday size, else in scientific notation
+/// (so that a hostile 1e-300 or 1e308 does not become a line of hundreds of digits).
+pub(crate) fn readable_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}

@@ -249,8 +249,14 @@ impl Model {
                     "{name} has {} weights for {n} features",
                     model.weights.len()
                 ))
-            } else if !model.intercept.is_finite() || model.weights.iter().any(|w| !w.is_finite()) {
-                Some(format!("{name} has a non-finite coefficient"))
+            } else if std::iter::once(&model.intercept)
+                .chain(&model.weights)
+                .any(|c| !c.is_finite() || c.abs() > MAX_COEFFICIENT)
+            {
+                Some(format!(
+                    "{name} has a coefficient that is not a number of at most \
+                     {MAX_COEFFICIENT:e} in magnitude"
+                ))
             } else {
                 None
             };
@@ -267,8 +273,14 @@ impl Model {
                 ))
             } else if self.mean.iter().any(|m| !m.is_finite()) {
                 Some("a mean is not finite".to_owned())
-            } else if self.std.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
-                Some("a spread is negative or not finite".to_owned())
+            } else if self
+                .std
+                .iter()
+                .any(|s| !(s.is_finite() && (*s == 0.0 || *s >= MIN_SPREAD)))
+            {
+                Some(format!(
+                    "a spread is not 0 (a constant feature) or a finite number ≥ {MIN_SPREAD:e}"
+                ))
             } else {
                 None
             };
@@ -293,8 +305,9 @@ impl Model {
             .map(|row| {
                 for (j, zj) in z.iter_mut().enumerate() {
                     let x = row.get(j).copied().unwrap_or(f64::NAN);
+                    // Bounded, so that no sum of weighted terms can overflow into NaN.
                     *zj = if x.is_finite() && std[j] > 0.0 {
-                        (x - mean[j]) / std[j]
+                        ((x - mean[j]) / std[j]).clamp(-MAX_STANDARDIZED, MAX_STANDARDIZED)
                     } else {
                         0.0
                     };
@@ -308,6 +321,15 @@ impl Model {
             .collect()
     }
 }
+
+/// Largest intercept or weight a model file may hold: weights act on standardised features, so
+/// anything near this is already a step function.
+const MAX_COEFFICIENT: f64 = 1e6;
+/// Smallest non-zero spread a fixed standardisation may hold (a feature that varies less is
+/// constant, and dividing by such a spread overflows).
+const MIN_SPREAD: f64 = 1e-12;
+/// A standardised feature is clipped to ± this many spreads.
+const MAX_STANDARDIZED: f64 = 1e6;
 
 /// The default prior's mapping: (parameter, feature, weight on the utterance-standardised
 /// feature). Louder, more pitch-dynamic, faster-rising speech maps to faster, larger, more open

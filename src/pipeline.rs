@@ -93,15 +93,23 @@ impl GenerateRequest {
     /// # Errors
     /// [`PipelineError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<(), PipelineError> {
+        // `hi` = f64::MAX: no upper bound but finiteness.
         let check = |name: &'static str, value: f64, lo: f64, hi: f64| {
             if value.is_finite() && (lo..=hi).contains(&value) {
-                Ok(())
-            } else {
-                Err(PipelineError::InvalidParameter {
-                    name,
-                    message: format!("{name} must be between {lo} and {hi}, got {value}"),
-                })
+                return Ok(());
             }
+            let range = match (lo, hi) {
+                (0.0, f64::MAX) => "a finite number ≥ 0".to_owned(),
+                (_, f64::MAX) => "a finite number > 0".to_owned(),
+                _ => format!("between {lo} and {hi}"),
+            };
+            Err(PipelineError::InvalidParameter {
+                name,
+                message: format!(
+                    "{name} must be {range}, got {}",
+                    crate::readable_number(value)
+                ),
+            })
         };
         check("peak_prominence", self.peak_prominence, 0.0, f64::MAX)?;
         check("peak_min_distance_s", self.peak_min_distance_s, 0.1, 10.0)?;
@@ -109,7 +117,7 @@ impl GenerateRequest {
             check(name, value, 0.0, 10.0)?;
         }
         if let Some(fps) = self.fps {
-            check("fps", fps, 1.0, 240.0)?;
+            check("fps", fps, MIN_FPS, MAX_FPS)?;
         }
         check("max_audio_s", self.max_audio_s, f64::MIN_POSITIVE, f64::MAX)?;
         Ok(())
@@ -200,9 +208,10 @@ pub enum LoadError {
         /// What is wrong with it.
         message: String,
     },
-    /// The database's skeleton lacks what synthesis needs.
+    /// The database lacks what synthesis needs: arms in the skeleton, a matching rest pose, or
+    /// stroke motion for every gesture.
     #[error("gesture database {path}: {message}")]
-    Skeleton {
+    Unanimatable {
         /// The file.
         path: String,
         /// What is missing.
@@ -261,7 +270,7 @@ impl Engine<memmap2::Mmap> {
                 path: model_path.display().to_string(),
                 message,
             },
-            LoadError::Skeleton { message, .. } => LoadError::Skeleton {
+            LoadError::Unanimatable { message, .. } => LoadError::Unanimatable {
                 path: db_path.display().to_string(),
                 message,
             },
@@ -275,7 +284,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
     /// Schedule).
     ///
     /// # Errors
-    /// [`LoadError`] when the model does not fit the extractor or the skeleton lacks arms.
+    /// [`LoadError`] when the model does not fit the extractor or the database cannot be
+    /// animated.
     pub fn from_parts(
         db: GestureDb<D>,
         model_bytes: &[u8],
@@ -299,10 +309,23 @@ impl<D: AsRef<[u8]>> Engine<D> {
         let model = Model::from_json(model_bytes, set.opensmile_name(), set.names())
             .map_err(|e| model_error(e.to_string()))?;
         let model_id = format!("{model_name} {}", sha256_id(model_bytes));
-        let (rig, rotation_axes) = rig_of(db.meta()).map_err(|message| LoadError::Skeleton {
+        let unanimatable = |message| LoadError::Unanimatable {
             path: String::new(),
             message,
-        })?;
+        };
+        let (rig, rotation_axes) = rig_of(db.meta()).map_err(unanimatable)?;
+        // A table stored without motion (as the benchmarks build) can be searched, not animated.
+        for id in 0..db.len() {
+            let frames = db
+                .stroke_motion(id)
+                .map_err(|e| unanimatable(e.to_string()))?
+                .stroke_frames();
+            if frames == 0 {
+                return Err(unanimatable(format!(
+                    "gesture {id} stores no stroke motion, so it cannot be animated"
+                )));
+            }
+        }
         let known = std::array::from_fn(|p| db.meta().parameters.get(p).is_some_and(|i| i.known));
         let rank_index = RankIndex::new(&columns_of(&db));
         Ok(Self {
@@ -355,7 +378,10 @@ impl<D: AsRef<[u8]>> Engine<D> {
             ),
         };
         let duration_s = clip.duration_s();
-        let fps = request.fps.unwrap_or_else(|| snap_fps(meta.fps));
+        // The database's rate by default, within the range a request may ask for.
+        let fps = request
+            .fps
+            .unwrap_or_else(|| snap_fps(meta.fps).clamp(MIN_FPS, MAX_FPS));
         let mut warnings = Vec::new();
 
         // Timing: pitch peaks → slots. The clip's GeMAPS frame analysis does not depend on the
@@ -681,6 +707,10 @@ struct ChosenStroke {
 
 /// A rate within 0.01 % of a whole number is that number: BVH frame times are printed to a few
 /// digits (`0.0333333`), which should still mean 30 fps.
+/// The output frame rates a request may ask for, frames per second.
+const MIN_FPS: f64 = 1.0;
+const MAX_FPS: f64 = 240.0;
+
 fn snap_fps(fps: f64) -> f64 {
     let whole = fps.round();
     if (fps - whole).abs() < 1e-4 * whole {

@@ -73,7 +73,10 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Recording>, TrainingDataError> {
         source,
     })?;
     let folder = path.parent().unwrap_or(Path::new(""));
+    // A byte-order mark (spreadsheets' "CSV UTF-8") is not part of the header.
     let mut lines = text
+        .strip_prefix('\u{feff}')
+        .unwrap_or(&text)
         .lines()
         .enumerate()
         .map(|(i, l)| (i + 1, l.trim()))

@@ -154,6 +154,62 @@ fn bad_flags_exit_2_with_the_error_last() {
     let output = run(&["pitch", "--no-such-flag"]);
     assert_eq!(output.status.code(), Some(2));
     assert!(stderr_last_line(&output).starts_with("error: "));
+
+    // No subcommand: clap shows the help; the last line still says what is wrong.
+    let output = run(&[]);
+    assert_eq!(output.status.code(), Some(2));
+    assert_eq!(
+        stderr_last_line(&output),
+        "error: a subcommand is required (listed above)"
+    );
+    // A missing argument: the list clap prints under its error line is joined to it.
+    let output = run(&["db", "build", "x.bvh", "-o", "x.egdb"]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(
+        last.starts_with("error: the following required arguments were not provided: ")
+            && last.contains("--strokes"),
+        "{last}"
+    );
+}
+
+#[test]
+fn a_segments_file_with_a_byte_order_mark_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = write_temp(&dir, "plain.csv", b"start,end\n0,1\n");
+    let bom = write_temp(&dir, "bom.csv", b"\xef\xbb\xbfstart,end\r\n0,1\r\n");
+    let features = |segments: &Path| {
+        let output = run(&[
+            "features",
+            example_wav().to_str().unwrap(),
+            "--segments",
+            segments.to_str().unwrap(),
+        ]);
+        assert_eq!(output.status.code(), Some(0), "{output:?}");
+        output.stdout
+    };
+    assert_eq!(features(&bom), features(&plain));
+}
+
+#[test]
+fn an_error_is_not_repeated_along_its_causes() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_a_db = write_temp(&dir, "x.egdb", b"RIFF....WAVEfmt ");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--db",
+        not_a_db.to_str().unwrap(),
+        "-o",
+        dir.path().join("o.bvh").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert_eq!(
+        last.matches("not an ExpressGesture database").count(),
+        1,
+        "{last}"
+    );
 }
 
 #[test]

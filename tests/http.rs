@@ -761,12 +761,49 @@ async fn wrong_method_is_a_405_envelope_with_allow() {
         .await
         .unwrap();
     assert_eq!(response.headers()["allow"], "POST");
+    let body: Value = response.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "method_not_allowed");
     assert_eq!(
-        error_code(response).await,
-        (StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed".into())
+        body["error"]["message"],
+        "method GET is not allowed on /v1/gestures; allowed: POST"
     );
     let response = app.client.delete(app.url("/healthz")).send().await.unwrap();
     assert_eq!(error_code(response).await.0, StatusCode::METHOD_NOT_ALLOWED);
+    let response = app
+        .client
+        .delete(app.url("/v1/database/gestures/3"))
+        .send()
+        .await
+        .unwrap();
+    let body: Value = response.json().await.unwrap();
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .ends_with("allowed: GET"),
+        "{body}"
+    );
+}
+
+#[tokio::test]
+async fn metadata_routes_refuse_query_parameters_and_ids_must_be_plain_digits() {
+    let app = spawn_app(engine(), |_| {}).await;
+    for path in ["/v1/database?format=bvh", "/v1/model?x=1"] {
+        let response = app.get(path).await;
+        assert_eq!(
+            error_code(response).await,
+            (StatusCode::BAD_REQUEST, "invalid_parameter".into()),
+            "{path}"
+        );
+    }
+    for id in ["+1", "01", "1e0", "%201"] {
+        let response = app.get(&format!("/v1/database/gestures/{id}")).await;
+        assert_eq!(
+            error_code(response).await.0,
+            StatusCode::BAD_REQUEST,
+            "{id}"
+        );
+    }
 }
 
 #[tokio::test]

@@ -280,3 +280,18 @@ fn the_schedule_of_the_shipped_sample_matches_its_golden_file() {
         "the Schedule changed; if intended, bless it again"
     );
 }
+
+#[test]
+fn the_served_database_description_is_what_db_inspect_prints() {
+    use expressgesture::pipeline::GestureService;
+    let served = engine().database_json();
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+        .args(["db", "inspect", "--json"])
+        .arg(root().join("db/default.egdb"))
+        .output()
+        .unwrap();
+    assert!(output.status.success());
+    let inspected: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert_eq!(served, inspected);
+    assert!(served["id"].as_str().unwrap().starts_with("sha256:"));
+}

@@ -333,10 +333,10 @@ impl Metadata {
                 "joint roles point past the skeleton's {n} nodes"
             )));
         }
-        if !(self.fps.is_finite() && self.fps > 0.0) {
+        if !(1.0..=1000.0).contains(&self.fps) {
             return Err(DbError::Metadata(format!(
-                "expected a positive fps, found {}",
-                self.fps
+                "expected an fps from 1 to 1000, found {}",
+                crate::readable_number(self.fps)
             )));
         }
         Ok(())

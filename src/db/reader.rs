@@ -484,9 +484,13 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         }
         let ctx = &self.col::<u32>(CONTEXT)[2 * id..2 * id + 2];
         let (lead, trail) = (ctx[0] as usize, ctx[1] as usize);
-        if a != b && lead + trail >= b - a {
+        // A stroke stores no motion at all (a searchable table without motion) or at least one
+        // frame besides its context.
+        if (a == b && lead + trail > 0) || (a != b && lead + trail >= b - a) {
             return Err(corrupt(format!(
-                "gesture {id}: {lead}+{trail} context frames leave no stroke frames"
+                "gesture {id}: {lead}+{trail} context frames leave no stroke frames in its {} \
+                 stored frames",
+                b - a
             )));
         }
         Ok(StrokeMotion {
@@ -696,6 +700,34 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         }
         for id in 0..self.n {
             self.stroke_motion(id)?;
+        }
+        // Parameters may be NaN (unknown); what places and animates a stroke may not.
+        let bad_value = |section: usize, what: &str, i: usize, v: f32, expected: &str| {
+            corrupt(format!(
+                "section '{}': {what} {i} is {v}; expected {expected}",
+                SECTIONS[section]
+            ))
+        };
+        for (id, &d) in self.col::<f32>(DURATION).iter().enumerate() {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(bad_value(
+                    DURATION,
+                    "the duration of gesture",
+                    id,
+                    d,
+                    "a positive number of seconds",
+                ));
+            }
+        }
+        for (section, what) in [(WRISTS, "wrist value"), (MOTION, "motion value")] {
+            if let Some((i, &v)) = self
+                .col::<f32>(section)
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !v.is_finite())
+            {
+                return Err(bad_value(section, what, i, v, "a finite number"));
+            }
         }
         let mut seen = vec![false; self.n];
         for p in Parameter::ALL {

@@ -16,7 +16,13 @@ use std::fmt::Write as _;
 use rayon::prelude::*;
 
 use super::layout::{LayoutError, to_output_layout};
-use super::{Channel, Joint, Motion, Skeleton, SkeletonError};
+use super::{Channel, Joint, MAX_DEPTH, MAX_NODES, Motion, Skeleton, SkeletonError};
+
+/// The shortest frame time accepted (1000 fps): motion capture runs at 30–240 fps, and the frame
+/// rate sizes everything downstream (a database's fps is the default output rate).
+pub const MIN_FRAME_TIME_S: f64 = 0.001;
+/// The longest frame time accepted (1 fps).
+pub const MAX_FRAME_TIME_S: f64 = 1.0;
 
 /// A BVH file could not be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -286,12 +292,12 @@ pub fn parse_str(text: &str) -> Result<Motion, BvhError> {
     let tok = lx.next();
     let frame_time_s = match &tok {
         Some(t) => parse_finite(t.text)
-            .filter(|v| *v > 0.0)
+            .filter(|v| (MIN_FRAME_TIME_S..=MAX_FRAME_TIME_S).contains(v))
             .ok_or_else(|| BvhError {
                 line: t.line,
                 column: t.column,
                 kind: BvhErrorKind::BadNumber {
-                    expected: "a positive frame time in seconds",
+                    expected: "a frame time from 0.001 to 1 s (1 to 1000 frames per second)",
                     found: t.text.to_string(),
                 },
             })?,
@@ -316,6 +322,24 @@ pub fn parse_str(text: &str) -> Result<Motion, BvhError> {
             expected: "motion data matching the hierarchy",
             found: e.to_string(),
         },
+    })
+}
+
+/// Refuses the node that token `t` opens when the hierarchy already has `nodes` nodes and the
+/// node would sit below `depth` open ones: the limits of [`Skeleton::new`], checked as the file
+/// is read so that the error has a line and a hostile file is not read to its end.
+fn check_size(t: &Token<'_>, nodes: usize, depth: usize) -> Result<(), BvhError> {
+    let (what, limit) = if nodes >= MAX_NODES {
+        ("joints and end sites", MAX_NODES)
+    } else if depth >= MAX_DEPTH {
+        ("levels of joint nesting", MAX_DEPTH)
+    } else {
+        return Ok(());
+    };
+    Err(BvhError {
+        line: t.line,
+        column: t.column,
+        kind: BvhErrorKind::Skeleton(SkeletonError::TooLarge { what, limit }),
     })
 }
 
@@ -401,6 +425,7 @@ fn parse_hierarchy(
                 }
             }
             "JOINT" if !joints[node].end_site => {
+                check_size(&t, joints.len(), open.len())?;
                 let name = lx.name()?;
                 lx.expect("{", "'{' after the joint name")?;
                 joints.push(Joint {
@@ -414,6 +439,7 @@ fn parse_hierarchy(
                 open.push(joints.len() - 1);
             }
             "End" if !joints[node].end_site => {
+                check_size(&t, joints.len(), open.len())?;
                 lx.expect("Site", "'Site' after 'End'")?;
                 lx.expect("{", "'{' after 'End Site'")?;
                 joints.push(Joint {
@@ -708,6 +734,54 @@ mod tests {
         b[4] = 0xff;
         let e = parse(&b).unwrap_err();
         assert_eq!((e.line, e.column, e.kind), (1, 5, BvhErrorKind::NotUtf8));
+    }
+
+    /// A chain of `depth` joints under the root, each with an end site at the bottom, plus
+    /// `flat` siblings of the root's first child.
+    fn hierarchy(depth: usize, flat: usize) -> String {
+        let mut s = String::from("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n");
+        for _ in 0..flat {
+            s.push_str("End Site\n{\nOFFSET 0 0 0\n}\n");
+        }
+        for _ in 0..depth {
+            s.push_str("JOINT b\n{\nOFFSET 0 0 0\n");
+        }
+        s.push_str("End Site\n{\nOFFSET 0 0 0\n}\n");
+        s.push_str(&"}\n".repeat(depth + 1));
+        s.push_str("MOTION\nFrames: 1\nFrame Time: 0.01\n0\n");
+        s
+    }
+
+    #[test]
+    fn hierarchies_beyond_the_size_limits_are_refused() {
+        // The root, 62 joints and an end site are 64 levels; the root and 64 joints are 65.
+        assert!(parse(hierarchy(MAX_DEPTH - 2, 0).as_bytes()).is_ok());
+        let e = parse(hierarchy(MAX_DEPTH, 0).as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("levels of joint nesting"), "{e}");
+        // Root, one end site under it per `flat`, and the chain's one end site.
+        assert!(parse(hierarchy(0, MAX_NODES - 2).as_bytes()).is_ok());
+        let e = parse(hierarchy(0, MAX_NODES - 1).as_bytes()).unwrap_err();
+        assert_eq!(
+            e.kind,
+            BvhErrorKind::Skeleton(SkeletonError::TooLarge {
+                what: "joints and end sites",
+                limit: MAX_NODES
+            })
+        );
+    }
+
+    #[test]
+    fn frame_times_outside_1_to_1000_fps_are_refused() {
+        for (time, ok) in [
+            ("0.001", true),
+            ("1", true),
+            ("0.000999", false),
+            ("1e-300", false),
+            ("1.5", false),
+        ] {
+            let text = hierarchy(0, 0).replace("Frame Time: 0.01", &format!("Frame Time: {time}"));
+            assert_eq!(parse(text.as_bytes()).is_ok(), ok, "{time}");
+        }
     }
 
     #[test]

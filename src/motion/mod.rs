@@ -103,12 +103,27 @@ pub struct Joint {
     pub end_site: bool,
 }
 
+/// Most joints and end sites in a skeleton (full-body rigs with fingers and a face have a few
+/// hundred); output size and every per-frame pass grow with it.
+pub const MAX_NODES: usize = 1000;
+/// Deepest nesting, root = 1 (a spine, arm and finger chain is about 15 levels); the BVH writers
+/// indent by depth, so their output grows with nodes × depth.
+pub const MAX_DEPTH: usize = 64;
+
 /// Why a list of joints is not a valid skeleton.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SkeletonError {
     /// The list is empty.
     #[error("a skeleton needs at least one joint, found none")]
     Empty,
+    /// More nodes than [`MAX_NODES`], or nesting deeper than [`MAX_DEPTH`].
+    #[error("expected at most {limit} {what}, found more")]
+    TooLarge {
+        /// What is counted.
+        what: &'static str,
+        /// The limit.
+        limit: usize,
+    },
     /// Node 0 must be the root and the only node without a parent.
     #[error("node {index} ('{name}'): expected {expected}, found {found}")]
     BadParent {
@@ -179,6 +194,14 @@ impl Skeleton {
         if joints.is_empty() {
             return Err(SkeletonError::Empty);
         }
+        if joints.len() > MAX_NODES {
+            return Err(SkeletonError::TooLarge {
+                what: "joints and end sites",
+                limit: MAX_NODES,
+            });
+        }
+        // Levels from the root (1); parents come first, as checked below.
+        let mut depth = vec![1usize; joints.len()];
         let mut first_channel = Vec::with_capacity(joints.len());
         let mut channel_count = 0;
         for (i, j) in joints.iter().enumerate() {
@@ -208,7 +231,15 @@ impl Skeleton {
                         found: format!("parent {p}"),
                     });
                 }
-                _ => {}
+                (_, Some(p)) => {
+                    depth[i] = depth[p] + 1;
+                    if depth[i] > MAX_DEPTH {
+                        return Err(SkeletonError::TooLarge {
+                            what: "levels of joint nesting",
+                            limit: MAX_DEPTH,
+                        });
+                    }
+                }
             }
             if j.end_site && !j.channels.is_empty() {
                 return Err(SkeletonError::BadEndSite {
@@ -334,6 +365,16 @@ pub enum MotionError {
     /// The frame time is not a positive finite number.
     #[error("expected a positive frame time in seconds, found {0}")]
     FrameTime(f64),
+    /// A channel value that is NaN or infinite.
+    #[error("frame {frame}, channel {channel}: expected a finite value, found {value}")]
+    NonFiniteValue {
+        /// 0-based frame.
+        frame: usize,
+        /// 0-based channel.
+        channel: usize,
+        /// The value.
+        value: f64,
+    },
 }
 
 /// A skeleton and its animation: `frames` rows of `channel_count` values.
@@ -366,6 +407,13 @@ impl Motion {
                 frames,
                 channels,
                 found: values.len(),
+            });
+        }
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(MotionError::NonFiniteValue {
+                frame: i / channels,
+                channel: i % channels,
+                value: values[i],
             });
         }
         Ok(Self {

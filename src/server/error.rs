@@ -253,6 +253,7 @@ pub async fn envelope(request: Request, next: Next) -> Response {
         .unwrap_or("")
         .to_owned();
     let method = request.method().clone();
+    let path = request.uri().path().to_owned();
     let response = next.run(request).await;
     let status = response.status();
     if !(status.is_client_error() || status.is_server_error()) {
@@ -268,7 +269,7 @@ pub async fn envelope(request: Request, next: Next) -> Response {
                 .unwrap_or_default();
             Arc::new(ApiError::Framework {
                 status,
-                message: framework_message(status, &text, &parts.headers, &method),
+                message: framework_message(status, &text, &method, &path),
             })
         }
     };
@@ -296,16 +297,14 @@ pub async fn envelope(request: Request, next: Next) -> Response {
 fn framework_message(
     status: StatusCode,
     text: &str,
-    headers: &axum::http::HeaderMap,
     method: &axum::http::Method,
+    path: &str,
 ) -> String {
     match status {
         StatusCode::METHOD_NOT_ALLOWED => {
-            let allow = headers
-                .get(header::ALLOW)
-                .and_then(|v| v.to_str().ok())
-                .unwrap_or("");
-            format!("method {method} is not allowed on this path; allowed: {allow}")
+            // From the route table: the `Allow` header is added after this middleware has run.
+            let allowed = super::routes::methods_for(path).join(", ");
+            format!("method {method} is not allowed on {path}; allowed: {allowed}")
         }
         StatusCode::NOT_FOUND if text.is_empty() => {
             "no such route; see GET /openapi.yaml for the API".to_string()

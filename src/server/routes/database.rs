@@ -55,29 +55,34 @@ fn json(value: &serde_json::Value) -> Result<Response, ApiError> {
 /// `GET /v1/database`.
 pub(super) async fn summary(
     State(state): State<AppState>,
+    RawQuery(query): RawQuery,
     arrival: Option<Extension<Arrival>>,
     headers: HeaderMap,
 ) -> Response {
-    metadata(state, arrival, headers, |s| s.database_json()).await
+    metadata(state, query, arrival, headers, |s| s.database_json()).await
 }
 
 /// `GET /v1/model`.
 pub(super) async fn model(
     State(state): State<AppState>,
+    RawQuery(query): RawQuery,
     arrival: Option<Extension<Arrival>>,
     headers: HeaderMap,
 ) -> Response {
-    metadata(state, arrival, headers, |s| s.model_json()).await
+    metadata(state, query, arrival, headers, |s| s.model_json()).await
 }
 
 /// A JSON document the engine describes itself with, read on the worker pool.
 async fn metadata(
     state: AppState,
+    query: Option<String>,
     arrival: Option<Extension<Arrival>>,
     headers: HeaderMap,
     describe: fn(&dyn GestureService) -> serde_json::Value,
 ) -> Response {
     let result = async {
+        // These routes take no parameters; an unknown one is refused as on every route.
+        negotiate::query_pairs(query.as_deref(), &[])?;
         negotiate::negotiate(None, &headers, &[Format::Json])?;
         let value = on_pool(&state, arrival.map(|a| a.0), describe).await?;
         json(&value)
@@ -95,13 +100,19 @@ pub(super) async fn gesture(
 ) -> Response {
     let arrival = arrival.map(|a| a.0);
     let result = async {
-        let id: u32 = raw_id.parse().map_err(|_| ApiError::InvalidParameter {
-            name: "id".into(),
-            message: format!(
-                "id must be an integer between 0 and {}, got {raw_id:?}",
-                u32::MAX
-            ),
-        })?;
+        // Plain decimal digits only (`parse` would also take "+5").
+        let canonical = raw_id.bytes().all(|b| b.is_ascii_digit())
+            && (raw_id == "0" || !raw_id.starts_with('0'));
+        let id: u32 = canonical
+            .then(|| raw_id.parse().ok())
+            .flatten()
+            .ok_or_else(|| ApiError::InvalidParameter {
+                name: "id".into(),
+                message: format!(
+                    "id must be an integer between 0 and {}, got {raw_id:?}",
+                    u32::MAX
+                ),
+            })?;
         let mut explicit = None;
         for (_, value) in negotiate::query_pairs(query.as_deref(), &[FORMAT_PARAM])? {
             explicit = Some(negotiate::format_value(&value)?);

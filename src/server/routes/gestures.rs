@@ -147,13 +147,23 @@ fn with_type(body: Body, format: Format, warnings: Option<HeaderValue>) -> Respo
     response
 }
 
+/// Warnings in the header at most: a long clip can drop hundreds of slots, and common clients
+/// refuse header lines of more than 8–64 KiB.
+pub const WARNINGS_IN_HEADER: usize = 10;
+
 /// Warnings as one header value: `code: message` entries separated by `, `, with `%`, `,` and
 /// every byte outside printable ASCII percent-encoded inside an entry (header values are ASCII).
+/// The first [`WARNINGS_IN_HEADER`], then `more: K further warnings …` when there are more.
 pub fn warnings_header(warnings: &[Warning]) -> HeaderValue {
+    let further = warnings.len().saturating_sub(WARNINGS_IN_HEADER);
+    let more = (further > 0)
+        .then(|| format!("more: {further} further warnings (the JSON answer lists every one)"));
     let entries: Vec<String> = warnings
         .iter()
-        .map(|w| {
-            let entry = format!("{}: {}", w.code, w.message);
+        .take(WARNINGS_IN_HEADER)
+        .map(|w| format!("{}: {}", w.code, w.message))
+        .chain(more)
+        .map(|entry| {
             let mut out = String::with_capacity(entry.len());
             for byte in entry.bytes() {
                 if (0x20..0x7f).contains(&byte) && byte != b'%' && byte != b',' {
@@ -192,5 +202,20 @@ mod tests {
             value.to_str().unwrap(),
             "no_pitch_peaks: no peak %E2%89%A5 0.5 Hz%2C 100%25, slot_dropped: x"
         );
+    }
+
+    #[test]
+    fn warnings_header_stays_short_for_many_warnings() {
+        let warnings: Vec<Warning> = (0..900)
+            .map(|i| Warning {
+                code: "slot_dropped",
+                message: format!("no stroke fits the slot at {i}.00 s (at most 0.07 s of room)"),
+            })
+            .collect();
+        let value = warnings_header(&warnings);
+        let text = value.to_str().unwrap();
+        assert_eq!(text.matches("slot_dropped: ").count(), WARNINGS_IN_HEADER);
+        assert!(text.ends_with("more: 890 further warnings (the JSON answer lists every one)"));
+        assert!(text.len() < 1024, "{} bytes", text.len());
     }
 }

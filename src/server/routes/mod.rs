@@ -24,8 +24,9 @@ pub struct RouteSpec {
     pub(super) handler: fn() -> MethodRouter<AppState>,
 }
 
-// The /v1 routes share the engine's failure modes: auth, negotiation, the pool, the deadline.
-const V1_GET: &[u16] = &[200, 401, 406, 500, 503, 504];
+// The /v1 routes share the engine's failure modes: a refused query, auth, negotiation, the pool,
+// the deadline.
+const V1_GET: &[u16] = &[200, 400, 401, 406, 500, 503, 504];
 
 /// Every route, in the order of `docs/architecture.md` §4.
 pub const ROUTES: &[RouteSpec] = &[
@@ -78,6 +79,25 @@ pub const ROUTES: &[RouteSpec] = &[
         handler: || get(ops::openapi),
     },
 ];
+
+/// The methods [`ROUTES`] has for a request path (`{…}` segments match any one segment).
+pub fn methods_for(path: &str) -> Vec<&'static str> {
+    let matches = |template: &str| {
+        let (mut t, mut p) = (template.split('/'), path.split('/'));
+        loop {
+            match (t.next(), p.next()) {
+                (None, None) => return true,
+                (Some(a), Some(b)) if a == b || (a.starts_with('{') && !b.is_empty()) => {}
+                _ => return false,
+            }
+        }
+    };
+    ROUTES
+        .iter()
+        .filter(|r| matches(r.path))
+        .map(|r| r.method.as_str())
+        .collect()
+}
 
 /// Paths served without a bearer token when auth is on.
 pub const OPEN_PATHS: &[&str] = &["/healthz", "/readyz", "/metrics", "/openapi.yaml"];
