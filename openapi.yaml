@@ -19,8 +19,9 @@ info:
     every worker and queue place is taken the answer is an immediate 503 `overloaded` with
     `Retry-After: 1`. The deadline (60 s by default) counts from arrival, queueing included.
 
-    When the service runs with an API key, every `/v1` route needs `Authorization: Bearer <key>`;
-    `/healthz`, `/readyz`, `/metrics` and `/openapi.yaml` stay open.
+    When the service runs with an API key, every path needs `Authorization: Bearer <key>` except
+    `/healthz`, `/readyz`, `/metrics` and `/openapi.yaml`, which stay open (so an unknown path
+    answers 401 before 404). On every route an unknown or repeated query parameter is a 400.
   license:
     name: see the repository
 servers:
@@ -35,7 +36,7 @@ paths:
       summary: Generate gestures for a speech clip
       description: |
         The body is a WAV file (PCM 8/16/24/32-bit or 32-bit float, any channel count, any
-        sample rate ≥ 8 kHz), raw or as multipart field `audio`. The query's `format` wins over
+        sample rate from 8 to 384 kHz), raw or as multipart field `audio`. The query's `format` wins over
         `Accept` (`application/json`, `application/x-bvh`); the default is JSON. Silence or noise
         without pitch peaks is a 200 with zero gestures and a `no_pitch_peaks` warning (for BVH: a
         full-length idle animation, the warnings in `X-ExpressGesture-Warnings`).
@@ -334,7 +335,8 @@ components:
     Warnings:
       description: |
         BVH answers only, when there are warnings: `code: message` entries separated by `, `;
-        inside an entry `%`, `,` and bytes outside printable ASCII are percent-encoded.
+        inside an entry `%`, `,` and bytes outside printable ASCII are percent-encoded. At most
+        the first 10 warnings, then `more: K further warnings (the JSON answer lists every one)`.
       schema: {type: string}
     RetryAfter:
       description: Seconds to wait before retrying.
@@ -388,7 +390,8 @@ components:
       description: |
         `unsupported_media_type` (a `Content-Type` other than audio/wav, audio/x-wav, audio/wave,
         application/octet-stream or multipart/form-data) or `unsupported_audio` (not a WAV file,
-        an encoding it cannot decode, or truncated; the message says what was found).
+        an encoding it cannot decode, a rate above 384 kHz, or truncated; the message says what
+        was found).
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:
@@ -397,7 +400,8 @@ components:
     Unprocessable:
       description: |
         Audio that decodes but cannot be analysed: `audio_too_short` (< 0.1 s, or no samples),
-        `invalid_samples` (NaN or infinite), `sample_rate_too_low` (< 8 kHz).
+        `invalid_samples` (NaN, infinite or beyond ±1000; full scale is ±1),
+        `sample_rate_too_low` (< 8 kHz).
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:
@@ -499,7 +503,7 @@ components:
           additionalProperties: false
           properties:
             duration_s: {type: number, minimum: 0}
-            sample_rate_hz: {type: integer, minimum: 8000}
+            sample_rate_hz: {type: integer, minimum: 8000, maximum: 384000}
             analysis_rate_hz: {type: integer}
         fps: {type: number, minimum: 1, maximum: 240}
         database:

@@ -750,9 +750,14 @@ fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
             .map_err(Failure::input)?;
             let strokes =
                 ingest::strokes_from_annotations(&sources, &annotations).map_err(Failure::input)?;
+            // The file's name only: where a checkout lives must not change the bytes (or id).
+            let name = path.file_name().map_or_else(
+                || path.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
             (
                 strokes,
-                serde_json::json!({"strokes": path.display().to_string(), "eaf_tier": args.eaf_tier}),
+                serde_json::json!({"strokes": name, "eaf_tier": args.eaf_tier}),
             )
         }
         (None, _) => {
