@@ -308,10 +308,22 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         "generated"
     );
     let bvh = crate::motion::bvh::write(&motion).map_err(Failure::internal)?;
-    if let Some(path) = &args.schedule {
-        write_json(Some(path), &schedule)?;
+    // Both files are written before either is renamed into place: a failure leaves neither.
+    let schedule_file = match &args.schedule {
+        Some(path) => Some(Staged::new(path, &json_bytes(&schedule)?)?),
+        None => None,
+    };
+    let bvh_file = match &args.output {
+        Some(path) => Some(Staged::new(path, bvh.as_bytes())?),
+        None => None,
+    };
+    if let Some(file) = schedule_file {
+        file.commit()?;
     }
-    write_output(args.output.as_deref(), bvh.as_bytes())
+    match bvh_file {
+        Some(file) => file.commit(),
+        None => write_output(None, bvh.as_bytes()),
+    }
 }
 
 #[derive(Debug, Args)]
@@ -918,9 +930,14 @@ fn db_verify(args: &DbVerifyArgs) -> Result<(), Failure> {
 /// # Errors
 /// As [`write_output`].
 pub fn write_json(path: Option<&Path>, value: &impl Serialize) -> Result<(), Failure> {
+    write_output(path, &json_bytes(value)?)
+}
+
+/// `value` as pretty JSON with a final newline.
+fn json_bytes(value: &impl Serialize) -> Result<Vec<u8>, Failure> {
     let mut json = serde_json::to_vec_pretty(value).map_err(Failure::internal)?;
     json.push(b'\n');
-    write_output(path, &json)
+    Ok(json)
 }
 
 /// Writes `bytes` to `path` atomically (a temporary file in the same folder, then a rename), or
@@ -929,34 +946,57 @@ pub fn write_json(path: Option<&Path>, value: &impl Serialize) -> Result<(), Fai
 /// # Errors
 /// An unwritable path is an input failure; a closed stdout is not an error.
 pub fn write_output(path: Option<&Path>, bytes: &[u8]) -> Result<(), Failure> {
-    let Some(path) = path else {
-        let mut stdout = std::io::stdout().lock();
-        return match stdout.write_all(bytes).and_then(|()| stdout.flush()) {
-            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
-            other => other
-                .context("writing to stdout")
-                .map_err(Failure::internal),
-        };
-    };
-    let folder = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let unwritable = |e: std::io::Error| {
-        Failure::Input(anyhow::Error::new(e).context(format!("cannot write {}", path.display())))
-    };
-    let mut file = tempfile::NamedTempFile::new_in(folder).map_err(unwritable)?;
-    // Temporary files are created owner-only; the result is an ordinary output file.
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        file.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))
-            .map_err(unwritable)?;
+    match path {
+        Some(path) => Staged::new(path, bytes)?.commit(),
+        None => {
+            let mut stdout = std::io::stdout().lock();
+            match stdout.write_all(bytes).and_then(|()| stdout.flush()) {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+                other => other
+                    .context("writing to stdout")
+                    .map_err(Failure::internal),
+            }
+        }
     }
-    file.write_all(bytes).map_err(unwritable)?;
-    file.persist(path).map_err(|e| unwritable(e.error))?;
-    Ok(())
+}
+
+/// An output written in full to a temporary file beside its destination, not yet renamed into
+/// place: a command with several outputs stages them all before it commits any, so that a
+/// failure leaves none of them behind.
+struct Staged<'a> {
+    file: tempfile::NamedTempFile,
+    path: &'a Path,
+}
+
+impl<'a> Staged<'a> {
+    fn new(path: &'a Path, bytes: &[u8]) -> Result<Self, Failure> {
+        let folder = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let mut file = tempfile::NamedTempFile::new_in(folder).map_err(|e| unwritable(path, e))?;
+        // Temporary files are created owner-only; the result is an ordinary output file.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            file.as_file()
+                .set_permissions(std::fs::Permissions::from_mode(0o644))
+                .map_err(|e| unwritable(path, e))?;
+        }
+        file.write_all(bytes).map_err(|e| unwritable(path, e))?;
+        Ok(Self { file, path })
+    }
+
+    fn commit(self) -> Result<(), Failure> {
+        self.file
+            .persist(self.path)
+            .map_err(|e| unwritable(self.path, e.error))?;
+        Ok(())
+    }
+}
+
+fn unwritable(path: &Path, e: std::io::Error) -> Failure {
+    Failure::Input(anyhow::Error::new(e).context(format!("cannot write {}", path.display())))
 }
 
 fn positive_seconds(text: &str) -> Result<f64, String> {

@@ -124,6 +124,35 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Recording>, TrainingDataError> {
     Ok(recordings)
 }
 
+/// The cross-validation group of each manifest row: rows that share an audio or a motion file
+/// (compared as canonical paths) are one recording, so that a file listed twice is never in
+/// training and held out at once. A group is named by its first row.
+fn recording_groups(recordings: &[Recording]) -> Vec<usize> {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let keys: Vec<(PathBuf, PathBuf)> = recordings
+        .iter()
+        .map(|r| (canon(&r.audio), canon(&r.bvh)))
+        .collect();
+    // Union–find over the rows, each root the smallest row of its group.
+    let mut parent: Vec<usize> = (0..keys.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for i in 0..keys.len() {
+        for j in 0..i {
+            if keys[i].0 == keys[j].0 || keys[i].1 == keys[j].1 {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                parent[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    (0..keys.len()).map(|i| root(&mut parent, i)).collect()
+}
+
 /// Features and normalised parameters of every usable stroke of every recording.
 ///
 /// # Errors
@@ -136,6 +165,7 @@ pub fn training_set(
 ) -> Result<TrainingSet, TrainingDataError> {
     let mut data = TrainingSet::default();
     let mut raw_targets: Vec<[f64; PARAMETER_COUNT]> = Vec::new();
+    let groups = recording_groups(recordings);
     for (index, recording) in recordings.iter().enumerate() {
         let fail = |path: &Path, message: String| TrainingDataError::Recording {
             index,
@@ -200,7 +230,7 @@ pub fn training_set(
             };
             data.features.push(features[slot_index].clone());
             raw_targets.push(params.values);
-            data.recording.push(index);
+            data.recording.push(groups[index]);
         }
         progress();
     }
@@ -240,6 +270,31 @@ fn normalize_targets(raw: &[[f64; PARAMETER_COUNT]]) -> Vec<[f64; 5]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_sharing_a_file_are_one_cross_validation_group() {
+        let dir = tempfile::tempdir().unwrap();
+        let row = |audio: &str, bvh: &str| Recording {
+            audio: dir.path().join(audio),
+            bvh: dir.path().join(bvh),
+            strokes: None,
+        };
+        for name in ["a.wav", "b.wav", "c.wav", "d.wav", "x.bvh", "y.bvh", "z.bvh", "w.bvh"] {
+            std::fs::write(dir.path().join(name), b"").unwrap();
+        }
+        let mut twice = row("a.wav", "x.bvh");
+        // The same file by another spelling of its path.
+        twice.audio = dir.path().join("./a.wav");
+        let rows = [
+            row("a.wav", "x.bvh"),
+            row("b.wav", "y.bvh"),
+            twice,
+            row("c.wav", "y.bvh"),
+            row("d.wav", "w.bvh"),
+            row("c.wav", "z.bvh"),
+        ];
+        assert_eq!(recording_groups(&rows), [0, 1, 0, 1, 4, 1]);
+    }
 
     #[test]
     fn manifests_are_read_relative_to_their_folder_with_line_errors() {

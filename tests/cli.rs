@@ -228,6 +228,23 @@ fn an_unwritable_output_is_the_users_error_and_leaves_nothing_behind() {
 }
 
 #[test]
+fn generate_writes_both_outputs_or_neither() {
+    let dir = tempfile::tempdir().unwrap();
+    let schedule = dir.path().join("out.json");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--schedule",
+        schedule.to_str().unwrap(),
+        "-o",
+        dir.path().join("no/such/folder/out.bvh").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(stderr_last_line(&output).contains("cannot write"));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
 fn help_and_version_exit_0() {
     assert!(run(&["--help"]).status.success());
     assert!(run(&["--version"]).status.success());
