@@ -279,7 +279,9 @@ mod tests {
             bvh: dir.path().join(bvh),
             strokes: None,
         };
-        for name in ["a.wav", "b.wav", "c.wav", "d.wav", "x.bvh", "y.bvh", "z.bvh", "w.bvh"] {
+        for name in [
+            "a.wav", "b.wav", "c.wav", "d.wav", "x.bvh", "y.bvh", "z.bvh", "w.bvh",
+        ] {
             std::fs::write(dir.path().join(name), b"").unwrap();
         }
         let mut twice = row("a.wav", "x.bvh");
