@@ -564,27 +564,24 @@ mod tests {
             bits_per_sample: 32,
             sample_format: hound::SampleFormat::Float,
         };
-        let signal = sine(44_100, 150.0, 0.5, 3e38);
-        let bytes = wav_bytes(spec, |w| {
-            for &s in &signal {
-                w.write_sample(s as f32).unwrap();
-                w.write_sample(s as f32).unwrap();
-            }
-        });
-        match decode(&bytes, &DecodeLimits::default()) {
+        // A 150 Hz sine of `amplitude` on both channels.
+        let stereo_sine = |amplitude: f64| {
+            let signal = sine(44_100, 150.0, 0.5, amplitude);
+            wav_bytes(spec, |w| {
+                for &s in &signal {
+                    w.write_sample(s as f32).unwrap();
+                    w.write_sample(s as f32).unwrap();
+                }
+            })
+        };
+        match decode(&stereo_sine(3e38), &DecodeLimits::default()) {
             Err(e @ AudioError::InvalidSamples { .. }) => {
                 assert!(e.to_string().contains("at most 1000 in magnitude"), "{e}")
             }
             other => panic!("expected InvalidSamples, got {other:?}"),
         }
         // Loud but plausible float audio (20 dB over full scale) still decodes.
-        let loud = sine(44_100, 150.0, 0.5, 10.0);
-        let bytes = wav_bytes(spec, |w| {
-            for &s in &loud {
-                w.write_sample(s as f32).unwrap();
-                w.write_sample(s as f32).unwrap();
-            }
-        });
+        let bytes = stereo_sine(10.0);
         assert!(decode(&bytes, &DecodeLimits::default()).is_ok());
     }
 
