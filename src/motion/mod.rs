@@ -5,7 +5,8 @@
 //! common output layout of `docs/architecture.md` §1, [`fk`] runs forward kinematics,
 //! [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
 //! joint-name map, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
-//! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads.
+//! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads; [`glb`]
+//! writes a motion as glTF 2.0 binary for game engines and viewers.
 //!
 //! Semantics follow the BVH convention the sources use: rotation channels compose in the order
 //! they are listed (intrinsic, degrees), and a position channel *replaces* the matching component
@@ -14,6 +15,7 @@
 pub mod body;
 pub mod bvh;
 pub mod fk;
+pub mod glb;
 pub mod layout;
 pub mod roles;
 pub mod rotation;
