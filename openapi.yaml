@@ -37,9 +37,10 @@ paths:
       description: |
         The body is a WAV file (PCM 8/16/24/32-bit or 32-bit float, any channel count, any
         sample rate from 8 to 384 kHz), raw or as multipart field `audio`. The query's `format` wins over
-        `Accept` (`application/json`, `application/x-bvh`); the default is JSON. Silence or noise
-        without pitch peaks is a 200 with zero gestures and a `no_pitch_peaks` warning (for BVH: a
-        full-length idle animation, the warnings in `X-ExpressGesture-Warnings`).
+        `Accept` (`application/json`, `application/x-bvh`, `model/gltf-binary`); the default is JSON.
+        Silence or noise without pitch peaks is a 200 with zero gestures and a `no_pitch_peaks`
+        warning (for BVH and GLB: a full-length idle animation, the warnings in
+        `X-ExpressGesture-Warnings`).
       parameters:
         - $ref: '#/components/parameters/PeakProminence'
         - $ref: '#/components/parameters/PeakMinDistance'
@@ -53,7 +54,7 @@ paths:
         - $ref: '#/components/parameters/NoRepeat'
         - $ref: '#/components/parameters/Fps'
         - $ref: '#/components/parameters/Seed'
-        - $ref: '#/components/parameters/Format'
+        - $ref: '#/components/parameters/GestureFormat'
         - $ref: '#/components/parameters/RequestId'
       requestBody:
         required: true
@@ -78,7 +79,7 @@ paths:
                   description: The WAV file.
       responses:
         '200':
-          description: The schedule (JSON) or the animation (BVH).
+          description: The schedule (JSON) or the animation (BVH or glTF binary).
           headers:
             X-Request-Id: {$ref: '#/components/headers/RequestId'}
             X-ExpressGesture-Warnings: {$ref: '#/components/headers/Warnings'}
@@ -87,6 +88,16 @@ paths:
               schema: {$ref: '#/components/schemas/Schedule'}
             application/x-bvh:
               schema: {type: string, description: BVH text covering the whole audio.}
+            model/gltf-binary:
+              schema:
+                type: string
+                format: binary
+                description: |
+                  glTF 2.0 binary covering the whole audio, in metres, Y up: the skeleton as
+                  nodes (joint names kept, rest rotations identity), a skin with inverse bind
+                  matrices, a skinned mannequin mesh, one animation (a rotation channel per
+                  joint, a translation channel for the root, one key per frame at k / fps), and
+                  the Schedule JSON in `asset.extras`.
         '400': {$ref: '#/components/responses/BadRequest'}
         '401': {$ref: '#/components/responses/Unauthorized'}
         '406': {$ref: '#/components/responses/NotAcceptable'}
@@ -319,6 +330,14 @@ components:
       in: query
       description: Output format; wins over `Accept`.
       schema: {type: string, enum: [json, bvh]}
+      example: json
+    GestureFormat:
+      name: format
+      in: query
+      description: |
+        Output format; wins over `Accept`: `json` the Schedule, `bvh` BVH text, `glb` glTF 2.0
+        binary (with the Schedule in `asset.extras`).
+      schema: {type: string, enum: [json, bvh, glb]}
       example: json
     RequestId:
       name: X-Request-Id

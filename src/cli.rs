@@ -16,7 +16,7 @@ use crate::audio::{self, Clip, DecodeLimits};
 use crate::gemaps::{self, FeatureSet, SampleRange};
 use crate::matching::MatchMode;
 use crate::motion;
-use crate::pipeline::{Engine, GenerateRequest, PipelineError};
+use crate::pipeline::{AnimationFormat, Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
@@ -262,7 +262,8 @@ impl TuningArgs {
 struct GenerateArgs {
     #[command(flatten)]
     input: AudioInput,
-    /// Write the BVH here (atomically) instead of stdout.
+    /// Write the animation here (atomically) instead of BVH to stdout: glTF binary when the name
+    /// ends in `.glb`, BVH otherwise.
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Also write the Schedule JSON here.
@@ -307,22 +308,28 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let bvh = crate::motion::bvh::write(&motion).map_err(Failure::internal)?;
+    let format = args
+        .output
+        .as_deref()
+        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
+    let animation = engine
+        .render(&motion, &schedule, format)
+        .map_err(Failure::internal)?;
     // Both files are written before either is renamed into place: a failure leaves neither.
     let schedule_file = match &args.schedule {
         Some(path) => Some(Staged::new(path, &json_bytes(&schedule)?)?),
         None => None,
     };
-    let bvh_file = match &args.output {
-        Some(path) => Some(Staged::new(path, bvh.as_bytes())?),
+    let animation_file = match &args.output {
+        Some(path) => Some(Staged::new(path, &animation)?),
         None => None,
     };
     if let Some(file) = schedule_file {
         file.commit()?;
     }
-    match bvh_file {
+    match animation_file {
         Some(file) => file.commit(),
-        None => write_output(None, bvh.as_bytes()),
+        None => write_output(None, &animation),
     }
 }
 

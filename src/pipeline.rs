@@ -151,20 +151,40 @@ pub enum PipelineError {
     Internal(String),
 }
 
+/// An animation file format (`docs/architecture.md` §3–§4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AnimationFormat {
+    /// BVH text in the common output layout.
+    Bvh,
+    /// glTF 2.0 binary: skeleton, skin, mannequin mesh, animation, the Schedule in
+    /// `asset.extras`.
+    Glb,
+}
+
+impl AnimationFormat {
+    /// The format a file name asks for: `.glb` (any case) is GLB, everything else BVH.
+    pub fn for_path(path: &Path) -> Self {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("glb") => Self::Glb,
+            _ => Self::Bvh,
+        }
+    }
+}
+
 /// What a request produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Generated {
     /// The Schedule JSON's content.
     pub schedule: crate::schedule::Schedule,
-    /// The animation as BVH text, when it was asked for.
-    pub bvh: Option<String>,
+    /// The animation file (BVH text or GLB bytes), when one was asked for.
+    pub animation: Option<Vec<u8>>,
 }
 
 /// What a front end (the command line, the HTTP service) needs from the engine. The engine is
 /// synchronous and CPU-bound: an async caller runs these on its worker pool.
 pub trait GestureService: Send + Sync + 'static {
-    /// Runs the whole pipeline on an audio file held in memory; renders the BVH only when
-    /// `want_bvh`.
+    /// Runs the whole pipeline on an audio file held in memory; renders an animation file only
+    /// when `animation` names a format.
     ///
     /// # Errors
     /// [`PipelineError`] for bad audio, settings out of range or an unknown speaker.
@@ -172,7 +192,7 @@ pub trait GestureService: Send + Sync + 'static {
         &self,
         audio: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError>;
 
     /// What `db inspect --json` prints for the serving database.
@@ -613,6 +633,29 @@ impl<D: AsRef<[u8]>> Engine<D> {
         })
     }
 
+    /// The animation of [`run`](Self::run) as a file: BVH text, or GLB in metres with
+    /// `schedule` in its `asset.extras`.
+    ///
+    /// # Errors
+    /// [`PipelineError::Internal`] if the writer fails (the engine's motion always fits it).
+    pub fn render(
+        &self,
+        motion: &Motion,
+        schedule: &Schedule,
+        format: AnimationFormat,
+    ) -> Result<Vec<u8>, PipelineError> {
+        let internal = |e: &dyn std::fmt::Display| PipelineError::Internal(e.to_string());
+        match format {
+            AnimationFormat::Bvh => bvh::write(motion)
+                .map(String::into_bytes)
+                .map_err(|e| internal(&e)),
+            AnimationFormat::Glb => {
+                crate::motion::glb::write(motion, &self.db.meta().space, schedule)
+                    .map_err(|e| internal(&e))
+            }
+        }
+    }
+
     /// Channel values from per-joint rotations; positions from the rest pose.
     fn to_motion(&self, poses: &[DQuat], fps: f64) -> Result<Motion, PipelineError> {
         let skeleton = self.db.skeleton();
@@ -842,7 +885,7 @@ impl GestureService for Engine<memmap2::Mmap> {
         &self,
         audio: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError> {
         // Settings first, so a bad parameter is reported before the audio is decoded.
         request.validate()?;
@@ -853,12 +896,14 @@ impl GestureService for Engine<memmap2::Mmap> {
             },
         )?;
         let (schedule, motion) = self.run(&clip, request)?;
-        let bvh = if want_bvh {
-            Some(bvh::write(&motion).map_err(|e| PipelineError::Internal(e.to_string()))?)
-        } else {
-            None
+        let animation = match animation {
+            Some(format) => Some(self.render(&motion, &schedule, format)?),
+            None => None,
         };
-        Ok(Generated { schedule, bvh })
+        Ok(Generated {
+            schedule,
+            animation,
+        })
     }
 
     fn database_json(&self) -> serde_json::Value {

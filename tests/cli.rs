@@ -250,3 +250,108 @@ fn help_and_version_exit_0() {
     assert!(run(&["--version"]).status.success());
     assert!(run(&["pitch", "--help"]).status.success());
 }
+
+/// Whether an external checker can run here; without it the test is skipped locally, but under
+/// CI (the environment variable `CI` set) a missing checker is a failure, not a skip.
+fn checker_available(what: &str, available: bool, install: &str) -> bool {
+    if available {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI is set but {what} is missing: {install}"
+    );
+    eprintln!("skipped: {what} is not installed ({install})");
+    false
+}
+
+#[test]
+fn generate_glb_passes_the_khronos_validator_and_matches_the_bvh() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let node = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let validator = root.join(".ci/node_modules/gltf-validator").is_dir();
+    if !checker_available(
+        "the Khronos glTF-Validator (node + .ci/node_modules/gltf-validator)",
+        node && validator,
+        "`npm ci --prefix .ci`, as .ci/run does",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (glb, bvh, schedule) = (
+        dir.path().join("out.glb"),
+        dir.path().join("out.bvh"),
+        dir.path().join("out.json"),
+    );
+    let wav = example_wav();
+    for (out, with_schedule) in [(&glb, true), (&bvh, false)] {
+        let mut args = vec!["generate", wav.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        if with_schedule {
+            args.extend(["--schedule", schedule.to_str().unwrap()]);
+        }
+        let output = run(&args);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+
+    let report = Command::new("node")
+        .arg(root.join(".ci/validate-gltf.mjs"))
+        .arg(&glb)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&report.stdout);
+    let report: serde_json::Value = serde_json::from_str(&text).expect("the validator's report");
+    assert_eq!(report["issues"]["numErrors"], 0, "{text}");
+    eprintln!(
+        "glTF-Validator: {} errors, {} warnings, {} infos",
+        report["issues"]["numErrors"], report["issues"]["numWarnings"], report["issues"]["numInfos"]
+    );
+
+    // The GLB holds the BVH's skeleton and motion, and the Schedule.
+    let bytes = std::fs::read(&glb).unwrap();
+    let motion = expressgesture::motion::bvh::parse(&std::fs::read(&bvh).unwrap()).unwrap();
+    let doc = gltf::Gltf::from_slice(&bytes).unwrap();
+    let skin = doc.skins().next().expect("a skin");
+    let joints: Vec<&str> = skin.joints().map(|n| n.name().unwrap()).collect();
+    let bvh_joints: Vec<&str> = motion
+        .skeleton()
+        .joints()
+        .iter()
+        .filter(|j| !j.end_site)
+        .map(|j| j.name.as_str())
+        .collect();
+    assert_eq!(joints, bvh_joints);
+    assert!(
+        doc.nodes()
+            .any(|n| n.mesh().is_some() && n.skin().is_some()),
+        "a skinned mesh"
+    );
+    let animation = doc.animations().next().expect("an animation");
+    let bin = gltf::binary::Glb::from_slice(&bytes).unwrap().bin.unwrap();
+    let times: Vec<f32> = animation
+        .channels()
+        .next()
+        .unwrap()
+        .reader(|_| Some(&bin))
+        .read_inputs()
+        .unwrap()
+        .collect();
+    assert_eq!(times.len(), motion.frames());
+    let schedule: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&schedule).unwrap()).unwrap();
+    let duration_s = schedule["audio"]["duration_s"].as_f64().unwrap();
+    let last = f64::from(*times.last().unwrap());
+    assert!(
+        (last - duration_s).abs() <= motion.frame_time_s() + 1e-6,
+        "the animation ends at {last} s, the audio at {duration_s} s"
+    );
+    let extras = doc.document.as_json().asset.extras.as_ref().unwrap();
+    let embedded: serde_json::Value = serde_json::from_str(extras.get()).unwrap();
+    assert_eq!(embedded, schedule, "the Schedule in asset.extras");
+}

@@ -15,7 +15,10 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use expressgesture::audio::{self, DecodeLimits};
-use expressgesture::pipeline::{GenerateRequest, Generated, GestureService, PipelineError};
+use expressgesture::motion::{BodySpace, Unit, UpAxis};
+use expressgesture::pipeline::{
+    AnimationFormat, GenerateRequest, Generated, GestureService, PipelineError,
+};
 use expressgesture::pitch::{PitchSettings, PitchTracker};
 use expressgesture::schedule::{
     AudioInfo, DatabaseInfo, Match, ModelInfo, ParameterValues, Preparation, PreparationFrom,
@@ -94,7 +97,7 @@ impl TestEngine {
         &self,
         bytes: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError> {
         request.validate()?;
         if let Some(speaker) = &request.speaker
@@ -203,8 +206,28 @@ impl TestEngine {
             gestures,
             warnings,
         };
-        let bvh = want_bvh.then(|| bvh_text((duration_s * fps).ceil() as usize + 1, fps));
-        Ok(Generated { schedule, bvh })
+        let bvh = bvh_text((duration_s * fps).ceil() as usize + 1, fps);
+        let animation = match animation {
+            None => None,
+            Some(AnimationFormat::Bvh) => Some(bvh.into_bytes()),
+            Some(AnimationFormat::Glb) => {
+                let motion = expressgesture::motion::bvh::parse(bvh.as_bytes())
+                    .map_err(|e| PipelineError::Internal(e.to_string()))?;
+                let space = BodySpace {
+                    unit: Unit::Cm,
+                    unit_detected: false,
+                    up: UpAxis::Y,
+                };
+                Some(
+                    expressgesture::motion::glb::write(&motion, &space, &schedule)
+                        .map_err(|e| PipelineError::Internal(e.to_string()))?,
+                )
+            }
+        };
+        Ok(Generated {
+            schedule,
+            animation,
+        })
     }
 }
 
@@ -226,7 +249,7 @@ impl GestureService for TestEngine {
         &self,
         audio: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError> {
         self.started.fetch_add(1, Ordering::SeqCst);
         match &self.behaviour {
@@ -235,7 +258,7 @@ impl GestureService for TestEngine {
             Behaviour::Sleep(d) => std::thread::sleep(*d),
             Behaviour::Panic => panic!("test engine told to panic"),
         }
-        self.work(audio, request, want_bvh)
+        self.work(audio, request, animation)
     }
 
     fn database_json(&self) -> Value {
@@ -458,6 +481,37 @@ async fn query_format_beats_accept_and_accept_selects_bvh() {
     assert_eq!(
         error_code(refused).await,
         (StatusCode::NOT_ACCEPTABLE, "not_acceptable".into())
+    );
+}
+
+#[tokio::test]
+async fn glb_is_served_for_format_glb_and_for_accept_model_gltf_binary() {
+    let app = spawn_app(engine(), |_| {}).await;
+    let wav = speech_like(3.0, 16000, 1);
+    let post = |query: &'static str, accept: &'static str| {
+        app.client
+            .post(app.url(&format!("/v1/gestures{query}")))
+            .header("content-type", "audio/wav")
+            .header("accept", accept)
+            .body(wav.clone())
+            .send()
+    };
+    for (query, accept) in [("?format=glb", "application/json"), ("", "model/gltf-binary")] {
+        let glb = post(query, accept).await.unwrap();
+        assert_eq!(glb.status(), StatusCode::OK, "{query} {accept}");
+        assert_eq!(glb.headers()["content-type"], "model/gltf-binary");
+        let bytes = glb.bytes().await.unwrap();
+        let doc = gltf::Gltf::from_slice(&bytes).expect("a GLB file");
+        let extras = doc.document.as_json().asset.extras.as_ref().unwrap();
+        let schedule: Value = serde_json::from_str(extras.get()).unwrap();
+        assert!(schedule["gestures"].is_array(), "the Schedule in asset.extras");
+        assert_eq!(doc.animations().count(), 1);
+    }
+    // The database's strokes stay BVH/JSON: `glb` is not a format of that route.
+    let refused = app.get("/v1/database/gestures/1?format=glb").await;
+    assert_eq!(
+        error_code(refused).await,
+        (StatusCode::BAD_REQUEST, "invalid_parameter".into())
     );
 }
 

@@ -70,15 +70,15 @@ pub fn write(
 ) -> Result<Vec<u8>, GlbError> {
     let axes = Axes::new(space);
     let skeleton = motion.skeleton();
-    // Node i of the document is joint `joints[i]` of the skeleton; end sites have no node.
+    // Node i of the document is node i of the skeleton; the skin lists the joints (end sites are
+    // leaf nodes without a place in the skin), and a vertex's JOINTS_0 index into that list.
     let joints: Vec<usize> = (0..skeleton.len())
         .filter(|&i| !skeleton.joints()[i].end_site)
         .collect();
-    let mut node_of = vec![usize::MAX; skeleton.len()];
-    for (n, &j) in joints.iter().enumerate() {
-        node_of[j] = n;
+    let mut skin_index = vec![u16::MAX; skeleton.len()];
+    for (k, &j) in joints.iter().enumerate() {
+        skin_index[j] = k as u16;
     }
-
     let bytes = animation_bytes(motion);
     if bytes > MAX_GLB_BYTES {
         return Err(GlbError::TooLarge { bytes });
@@ -92,21 +92,22 @@ pub fn write(
     }
 
     let mut doc = Document::default();
-    let mesh = mannequin(motion, &bind_m, &node_of);
+    let mesh = mannequin(motion, &bind_m, &skin_index);
     let skin_joints: Vec<json::Index<json::Node>> =
-        (0..joints.len()).map(|n| json::Index::new(n as u32)).collect();
+        joints.iter().map(|&j| json::Index::new(j as u32)).collect();
 
-    // Joint nodes.
-    for &j in &joints {
-        let joint = &skeleton.joints()[j];
+    for (i, joint) in skeleton.joints().iter().enumerate() {
         let children: Vec<json::Index<json::Node>> = skeleton
-            .children(j)
-            .filter(|&c| !skeleton.joints()[c].end_site)
-            .map(|c| json::Index::new(node_of[c] as u32))
+            .children(i)
+            .map(|c| json::Index::new(c as u32))
             .collect();
         let translation = axes.position(joint.offset).as_vec3().to_array();
+        let name = match (&joint.parent, joint.name.is_empty()) {
+            (Some(p), true) => format!("{}_End", skeleton.joints()[*p].name),
+            _ => joint.name.clone(),
+        };
         doc.root.nodes.push(json::Node {
-            name: Some(joint.name.clone()),
+            name: Some(name),
             translation: (translation != [0.0; 3]).then_some(translation),
             children: (!children.is_empty()).then_some(children),
             ..Default::default()
@@ -227,7 +228,7 @@ struct MeshData {
 
 /// One capsule per bone. Its radius grows with the bone's length and with how much of the body
 /// hangs below its joint (so the spine is thicker than a finger of the same length).
-fn mannequin(motion: &Motion, bind_m: &[DVec3], node_of: &[usize]) -> MeshData {
+fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData {
     let skeleton = motion.skeleton();
     let mut below = vec![0usize; skeleton.len()];
     for (i, joint) in skeleton.joints().iter().enumerate().rev() {
@@ -246,7 +247,7 @@ fn mannequin(motion: &Motion, bind_m: &[DVec3], node_of: &[usize]) -> MeshData {
             continue;
         }
         let radius = (0.16 * length).max(0.0013 * below[p] as f64).clamp(0.006, 0.075);
-        capsule(&mut mesh, start, end, radius, 0.8 * radius, node_of[p] as u16);
+        capsule(&mut mesh, start, end, radius, 0.8 * radius, skin_index[p]);
     }
     mesh
 }
@@ -486,9 +487,9 @@ impl Document {
         let mut channels = Vec::new();
         let mut rotations: Vec<[f32; 4]> = Vec::with_capacity(frames);
         let mut translations: Vec<[f32; 3]> = Vec::with_capacity(frames);
-        for (node, &j) in joints.iter().enumerate() {
-            let joint = &skeleton.joints()[j];
-            let first = skeleton.first_channel(j);
+        for &node in joints {
+            let joint = &skeleton.joints()[node];
+            let first = skeleton.first_channel(node);
             let rotates = joint.channels.iter().any(|c| c.is_rotation());
             let moves = joint.channels.iter().any(|c| !c.is_rotation());
             rotations.clear();
@@ -658,13 +659,13 @@ mod tests {
     }
 
     #[test]
-    fn every_joint_is_a_named_node_and_in_the_skin() {
+    fn every_joint_is_a_named_node_and_in_the_skin_end_sites_are_leaves() {
         let m = arm();
         let (doc, _) = written(&m, &centimetres());
         let names: Vec<&str> = doc.nodes().filter_map(|n| n.name()).collect();
         assert_eq!(
             names,
-            ["Hips", "Spine", "LeftArm", "LeftForeArm", "mannequin"]
+            ["Hips", "Spine", "LeftArm", "LeftForeArm", "LeftForeArm_End", "mannequin"]
         );
         let skin = doc.skins().next().unwrap();
         assert_eq!(skin.joints().count(), 4);

@@ -10,7 +10,7 @@ use axum::http::{HeaderMap, header};
 
 use super::error::ApiError;
 use crate::matching::MatchMode;
-use crate::pipeline::{GenerateRequest, SCALE_NAMES};
+use crate::pipeline::{AnimationFormat, GenerateRequest, SCALE_NAMES};
 
 /// An output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -19,6 +19,8 @@ pub enum Format {
     Json,
     /// `application/x-bvh`.
     Bvh,
+    /// `model/gltf-binary`.
+    Glb,
 }
 
 impl Format {
@@ -27,6 +29,7 @@ impl Format {
         match self {
             Self::Json => "application/json",
             Self::Bvh => "application/x-bvh",
+            Self::Glb => "model/gltf-binary",
         }
     }
 
@@ -34,6 +37,16 @@ impl Format {
         match self {
             Self::Json => "json",
             Self::Bvh => "bvh",
+            Self::Glb => "glb",
+        }
+    }
+
+    /// The animation file this format is, if it is one.
+    pub fn animation(self) -> Option<AnimationFormat> {
+        match self {
+            Self::Json => None,
+            Self::Bvh => Some(AnimationFormat::Bvh),
+            Self::Glb => Some(AnimationFormat::Glb),
         }
     }
 }
@@ -132,13 +145,19 @@ pub const GENERATE_PARAMS: &[QueryParam] = &[
         name: "seed",
         kind: ParamKind::U64,
     },
-    FORMAT_PARAM,
+    GENERATE_FORMAT_PARAM,
 ];
 
-/// `format=json|bvh`, on every route that can answer in both.
+/// `format=json|bvh`, on the database's stroke route.
 pub const FORMAT_PARAM: QueryParam = QueryParam {
     name: "format",
     kind: ParamKind::Enum(&["json", "bvh"]),
+};
+
+/// `format=json|bvh|glb`, on `POST /v1/gestures`.
+pub const GENERATE_FORMAT_PARAM: QueryParam = QueryParam {
+    name: "format",
+    kind: ParamKind::Enum(&["json", "bvh", "glb"]),
 };
 
 fn describe(param: &QueryParam) -> String {
@@ -213,15 +232,20 @@ fn number(param: &QueryParam, raw: &str) -> Result<f64, ApiError> {
         .ok_or_else(|| invalid(param, raw))
 }
 
-/// The `format` parameter's value, if given.
+/// The `format` parameter's value, one of the words `param` allows.
 ///
 /// # Errors
-/// [`ApiError::InvalidParameter`] for anything but `json` or `bvh`.
-pub fn format_value(raw: &str) -> Result<Format, ApiError> {
+/// [`ApiError::InvalidParameter`] for any other word.
+pub fn format_value(param: &QueryParam, raw: &str) -> Result<Format, ApiError> {
+    let allowed = match param.kind {
+        ParamKind::Enum(words) => words.contains(&raw),
+        _ => false,
+    };
     match raw {
-        "json" => Ok(Format::Json),
-        "bvh" => Ok(Format::Bvh),
-        _ => Err(invalid(&FORMAT_PARAM, raw)),
+        "json" if allowed => Ok(Format::Json),
+        "bvh" if allowed => Ok(Format::Bvh),
+        "glb" if allowed => Ok(Format::Glb),
+        _ => Err(invalid(param, raw)),
     }
 }
 
@@ -263,7 +287,7 @@ pub fn generate_request(
             "seed" => {
                 request.seed = Some(raw.parse::<u64>().map_err(|_| invalid(&param, &raw))?);
             }
-            "format" => format = Some(format_value(&raw)?),
+            "format" => format = Some(format_value(&param, &raw)?),
             name => {
                 if let Some(i) = SCALE_NAMES.iter().position(|s| *s == name) {
                     request.scale[i] = number(&param, &raw)?;

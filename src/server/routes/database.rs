@@ -115,7 +115,7 @@ pub(super) async fn gesture(
             })?;
         let mut explicit = None;
         for (_, value) in negotiate::query_pairs(query.as_deref(), &[FORMAT_PARAM])? {
-            explicit = Some(negotiate::format_value(&value)?);
+            explicit = Some(negotiate::format_value(&FORMAT_PARAM, &value)?);
         }
         let format = negotiate::negotiate(explicit, &headers, &[Format::Json, Format::Bvh])?;
         let missing = || {
@@ -128,7 +128,8 @@ pub(super) async fn gesture(
                 let value = on_pool(&state, arrival, move |s| s.gesture_json(id)).await?;
                 json(&value.ok_or_else(missing)?)
             }
-            Format::Bvh => {
+            // GLB is not offered on this route; a stroke's motion is BVH.
+            Format::Bvh | Format::Glb => {
                 let bvh = on_pool(&state, arrival, move |s| s.gesture_bvh(id)).await?;
                 Ok(reply(bvh.ok_or_else(missing)?, Format::Bvh))
             }

@@ -1,4 +1,4 @@
-//! `POST /v1/gestures`: audio in, Schedule JSON or BVH out.
+//! `POST /v1/gestures`: audio in, Schedule JSON, BVH or glTF binary out.
 //!
 //! The order of work is what keeps the service bounded: query, `Accept` and `Content-Type` are
 //! checked first (no body needed), then a pool place is taken — refused at once with 503 when
@@ -18,7 +18,7 @@ use crate::server::negotiate::{self, BodyKind, Format};
 use crate::server::startup::AppState;
 use crate::server::telemetry::Arrival;
 
-/// Header carrying a BVH answer's warnings.
+/// Header carrying an animation answer's warnings.
 pub const WARNINGS_HEADER: &str = "x-expressgesture-warnings";
 
 /// The handler.
@@ -38,7 +38,11 @@ async fn generate_inner(state: AppState, request: Request) -> Result<Response, A
     let settings = state.settings();
     let (engine_request, explicit) =
         negotiate::generate_request(request.uri().query(), settings.max_audio_s)?;
-    let format = negotiate::negotiate(explicit, request.headers(), &[Format::Json, Format::Bvh])?;
+    let format = negotiate::negotiate(
+        explicit,
+        request.headers(),
+        &[Format::Json, Format::Bvh, Format::Glb],
+    )?;
     let kind = negotiate::body_kind(request.headers())?;
     let limit = settings.max_body_bytes;
     if let Some(length) = content_length(request.headers())
@@ -55,9 +59,9 @@ async fn generate_inner(state: AppState, request: Request) -> Result<Response, A
             return Err(ApiError::EmptyBody);
         }
         tracing::debug!(bytes = audio.len(), "audio received");
-        let want_bvh = format == Format::Bvh;
+        let animation = format.animation();
         admission
-            .run(move || service.generate(&audio, &engine_request, want_bvh))
+            .run(move || service.generate(&audio, &engine_request, animation))
             .await?
             .map_err(ApiError::from)
     };
@@ -123,13 +127,13 @@ fn render(generated: Generated, format: Format) -> Result<Response, ApiError> {
                 .map_err(|e| ApiError::Internal(format!("schedule serialisation: {e}")))?;
             Ok(with_type(Body::from(body), Format::Json, None))
         }
-        Format::Bvh => {
-            let bvh = generated
-                .bvh
-                .ok_or_else(|| ApiError::Internal("the engine returned no BVH".into()))?;
+        Format::Bvh | Format::Glb => {
+            let animation = generated.animation.ok_or_else(|| {
+                ApiError::Internal("the engine returned no animation file".into())
+            })?;
             let warnings = (!generated.schedule.warnings.is_empty())
                 .then(|| warnings_header(&generated.schedule.warnings));
-            Ok(with_type(Body::from(bvh), Format::Bvh, warnings))
+            Ok(with_type(Body::from(animation), format, warnings))
         }
     }
 }
