@@ -66,6 +66,8 @@ enum DbCommand {
     Inspect(DbInspectArgs),
     /// Full integrity check (every checksum); exit 2 naming the failure.
     Verify(DbVerifyArgs),
+    /// The standard rig (Mixamo names, T-pose, fingers) as BVH, in centimetres.
+    Rig(DbRigArgs),
 }
 
 #[derive(Debug, Args)]
@@ -114,6 +116,13 @@ struct DbInspectArgs {
     /// List every gesture (id, source, frames, hand, speaker, raw and normalised parameters).
     #[arg(long)]
     gestures: bool,
+}
+
+#[derive(Debug, Args)]
+struct DbRigArgs {
+    /// Write the BVH here (atomically) instead of stdout.
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -476,6 +485,13 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Db(DbCommand::Build(args)) => db_build(&args),
         Command::Db(DbCommand::Inspect(args)) => db_inspect(&args),
         Command::Db(DbCommand::Verify(args)) => db_verify(&args),
+        Command::Db(DbCommand::Rig(args)) => {
+            let t_pose = crate::motion::rig::t_pose(1.0 / 30.0);
+            write_output(
+                args.output.as_deref(),
+                crate::motion::bvh::write_as_read(&t_pose).as_bytes(),
+            )
+        }
         Command::Features(args) => features(&args),
         Command::Serve(args) => serve(args),
         Command::Probe { url } if crate::server::probe_blocking(&url) => Ok(()),

@@ -3,6 +3,7 @@
 //!
 //! Submodules: [`bvh`] reads and writes BVH text, [`layout`] converts any source layout into the
 //! common output layout of `docs/architecture.md` §1, [`fk`] runs forward kinematics,
+//! [`rig`] builds the standard rig (Mixamo names, T-pose, fingers),
 //! [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
 //! joint-name map, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
 //! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads.
@@ -15,6 +16,7 @@ pub mod body;
 pub mod bvh;
 pub mod fk;
 pub mod layout;
+pub mod rig;
 pub mod roles;
 pub mod rotation;
 

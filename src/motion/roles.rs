@@ -27,6 +27,26 @@ pub struct ArmRoles {
     pub fingertips: Vec<usize>,
 }
 
+impl ArmRoles {
+    /// Each finger's joints from the wrist outwards (knuckle first, the joint before the tip
+    /// last), one chain per fingertip in fingertip order; empty without finger joints.
+    pub fn fingers(&self, skeleton: &Skeleton) -> Vec<Vec<usize>> {
+        self.fingertips
+            .iter()
+            .map(|&tip| {
+                let mut chain = Vec::new();
+                let mut node = skeleton.joints()[tip].parent;
+                while let Some(j) = node.filter(|&j| j != self.wrist) {
+                    chain.push(j);
+                    node = skeleton.joints()[j].parent;
+                }
+                chain.reverse();
+                chain
+            })
+            .collect()
+    }
+}
+
 /// The joints the expressive parameters and the synthesis need.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct JointRoles {
