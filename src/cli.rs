@@ -13,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::csv_records::{Records, SyntaxError};
 use crate::gemaps::{self, FeatureSet, SampleRange};
 use crate::matching::MatchMode;
 use crate::motion;
@@ -622,42 +623,49 @@ fn read_segments(
     let bad = |line: usize, msg: String| {
         Failure::Input(anyhow::anyhow!("{} line {line}: {msg}", path.display()))
     };
-    // A byte-order mark (spreadsheets' "CSV UTF-8") is not part of the header.
-    let mut lines = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(&text)
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((h, header)) = lines.next() else {
+    let mut records = Records::new(&text);
+    let syntax = |e: SyntaxError| {
+        let (line, column) = e.place();
+        bad(line, format!("column {column}: {e}"))
+    };
+    let Some(header) = records.next_filled_record().transpose().map_err(syntax)? else {
         return Err(bad(1, "empty file; expected a header `start,end`".into()));
     };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let h = header[0].line;
+    let cols: Vec<&str> = header.iter().map(|f| f.text.trim()).collect();
     if !matches!(cols.as_slice(), ["start", "end"] | ["start_s", "end_s"]) {
         return Err(bad(
-            h + 1,
-            format!("header {header:?} must be `start,end` or `start_s,end_s`"),
+            h,
+            format!(
+                "header {:?} must be `start,end` or `start_s,end_s`",
+                cols.join(",")
+            ),
         ));
     }
+    let names = [cols[0].to_owned(), cols[1].to_owned()];
     let rate = f64::from(gemaps::SAMPLE_RATE_HZ);
     let duration_s = n_samples as f64 / rate;
     let mut out = Vec::new();
-    for (i, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    while let Some(fields) = records.next_filled_record().transpose().map_err(syntax)? {
+        let line = fields[0].line;
         if fields.len() != 2 {
             return Err(bad(
-                i + 1,
+                line,
                 format!("expected 2 columns, found {}", fields.len()),
             ));
         }
         let mut v = [0.0f64; 2];
-        for (c, (field, slot)) in fields.iter().zip(&mut v).enumerate() {
-            *slot = match field.parse::<f64>() {
+        for (c, ((field, name), slot)) in fields.iter().zip(&names).zip(&mut v).enumerate() {
+            let text = field.text.trim();
+            *slot = match text.parse::<f64>() {
                 Ok(x) if x.is_finite() => x,
                 _ => {
                     return Err(bad(
-                        i + 1,
-                        format!("column {}: {field:?} is not a number of seconds", c + 1),
+                        line,
+                        format!(
+                            "column {}: {name}: expected a number of seconds, found {text:?}",
+                            c + 1
+                        ),
                     ));
                 }
             };
@@ -666,7 +674,7 @@ fn read_segments(
         // Half a sample of slack: an end written as the clip's duration is inside the clip.
         if start < 0.0 || end <= start || end > duration_s + 0.5 / rate {
             return Err(bad(
-                i + 1,
+                line,
                 format!(
                     "segment [{start}, {end}] s is not inside the clip (0–{duration_s} s) or is empty"
                 ),
@@ -674,13 +682,17 @@ fn read_segments(
         }
         let Some(mut range) = SampleRange::from_seconds(start, end) else {
             return Err(bad(
-                i + 1,
+                line,
                 format!("segment [{start}, {end}] s is not valid"),
             ));
         };
         range.end = range.end.min(n_samples);
         range.start = range.start.min(range.end);
-        out.push((fields[0].to_owned(), fields[1].to_owned(), range));
+        out.push((
+            fields[0].text.trim().to_owned(),
+            fields[1].text.trim().to_owned(),
+            range,
+        ));
     }
     if out.is_empty() {
         return Err(bad(h + 1, "no segments after the header".into()));

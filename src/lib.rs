@@ -10,6 +10,9 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+// Input plumbing: CSV records that know where each field is, for every CSV reader.
+pub(crate) mod csv_records;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 

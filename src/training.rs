@@ -12,6 +12,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::audio::{DecodeLimits, decode_file};
+use crate::csv_records::Records;
 use crate::db::ingest::{InputFile, load_sources};
 use crate::gemaps::{Extractor, SampleRange};
 use crate::model::TrainingSet;
@@ -63,7 +64,11 @@ pub enum TrainingDataError {
     },
 }
 
-/// Reads a manifest CSV with the header `audio,bvh,strokes`.
+/// The manifest's columns, in order.
+const MANIFEST_HEADER: [&str; 3] = ["audio", "bvh", "strokes"];
+
+/// Reads a manifest CSV with the header `audio,bvh,strokes`. Blank lines and lines that start
+/// with `#` are skipped; cells may be quoted (a path with a comma).
 ///
 /// # Errors
 /// [`TrainingDataError`] naming the line and what was expected.
@@ -72,54 +77,76 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Recording>, TrainingDataError> {
         path: path.display().to_string(),
         source,
     })?;
-    let folder = path.parent().unwrap_or(Path::new(""));
-    // A byte-order mark (spreadsheets' "CSV UTF-8") is not part of the header.
-    let mut lines = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(&text)
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let header: Vec<&str> = lines
-        .next()
-        .map(|(_, l)| l.split(',').map(str::trim).collect())
-        .unwrap_or_default();
-    if header != ["audio", "bvh", "strokes"] {
-        return Err(TrainingDataError::Manifest {
-            line: 1,
-            message: format!(
-                "expected the header audio,bvh,strokes, found {:?}",
-                header.join(",")
-            ),
+    parse_manifest(&text, path.parent().unwrap_or(Path::new("")))
+}
+
+/// A manifest's text → its recordings, paths joined to `folder`.
+fn parse_manifest(text: &str, folder: &Path) -> Result<Vec<Recording>, TrainingDataError> {
+    let at = |line: usize, message: String| TrainingDataError::Manifest { line, message };
+    let mut records = Records::with_comments(text);
+    let mut header_line = None;
+    let mut recordings = Vec::new();
+    while let Some(record) = records.next_filled_record() {
+        let record = record.map_err(|e| {
+            let (line, column) = e.place();
+            at(line, format!("column {column}: {e}"))
+        })?;
+        let line = record[0].line;
+        let cells: Vec<&str> = record.iter().map(|f| f.text.trim()).collect();
+        if header_line.is_none() {
+            if cells != MANIFEST_HEADER {
+                return Err(at(
+                    line,
+                    format!(
+                        "expected the header audio,bvh,strokes, found {:?}",
+                        cells.join(",")
+                    ),
+                ));
+            }
+            header_line = Some(line);
+            continue;
+        }
+        if cells.len() != MANIFEST_HEADER.len() {
+            return Err(at(
+                line,
+                format!(
+                    "expected 3 cells audio,bvh,strokes, found {}: {:?}",
+                    cells.len(),
+                    cells.join(",")
+                ),
+            ));
+        }
+        if let Some((field, name)) = record
+            .iter()
+            .zip(MANIFEST_HEADER)
+            .find(|(f, _)| f.text.trim().is_empty())
+        {
+            return Err(at(
+                line,
+                format!(
+                    "column {}: {name}: expected a path, found an empty cell",
+                    field.column
+                ),
+            ));
+        }
+        let [audio, bvh, strokes] = [cells[0], cells[1], cells[2]];
+        recordings.push(Recording {
+            audio: folder.join(audio),
+            bvh: folder.join(bvh),
+            strokes: (!strokes.eq_ignore_ascii_case("auto")).then(|| folder.join(strokes)),
         });
     }
-    let recordings: Vec<Recording> = lines
-        .map(|(line, l)| {
-            let cells: Vec<&str> = l.split(',').map(str::trim).collect();
-            match cells.as_slice() {
-                [audio, bvh, strokes]
-                    if !audio.is_empty() && !bvh.is_empty() && !strokes.is_empty() =>
-                {
-                    Ok(Recording {
-                        audio: folder.join(audio),
-                        bvh: folder.join(bvh),
-                        strokes: (!strokes.eq_ignore_ascii_case("auto"))
-                            .then(|| folder.join(strokes)),
-                    })
-                }
-                _ => Err(TrainingDataError::Manifest {
-                    line,
-                    message: format!("expected 3 non-empty cells audio,bvh,strokes, found {l:?}"),
-                }),
-            }
-        })
-        .collect::<Result<_, _>>()?;
+    let Some(header_line) = header_line else {
+        return Err(at(
+            1,
+            "expected the header audio,bvh,strokes, found an empty file".to_owned(),
+        ));
+    };
     if recordings.is_empty() {
-        return Err(TrainingDataError::Manifest {
-            line: 2,
-            message: "the manifest lists no recordings".to_owned(),
-        });
+        return Err(at(
+            header_line + 1,
+            "the manifest lists no recordings".to_owned(),
+        ));
     }
     Ok(recordings)
 }
@@ -325,6 +352,44 @@ mod tests {
         ));
         std::fs::write(&path, "audio,bvh,strokes\n").unwrap();
         assert!(read_manifest(&path).is_err());
+    }
+
+    #[test]
+    fn manifest_errors_name_the_column_and_quoted_paths_are_read() {
+        let folder = Path::new("data");
+        let e = parse_manifest("audio,bvh,strokes\n# take 2\n\na.wav, ,auto\n", folder)
+            .expect_err("empty bvh");
+        assert_eq!(
+            e.to_string(),
+            "manifest line 4: column 7: bvh: expected a path, found an empty cell"
+        );
+        let e = parse_manifest("audio,bvh,strokes\n\"a.wav,x.bvh,auto\n", folder)
+            .expect_err("open quote");
+        assert_eq!(
+            e.to_string(),
+            "manifest line 2: column 1: quoted field is never closed"
+        );
+        let recordings = parse_manifest(
+            "\u{feff}audio,bvh,strokes\r\n\"a, b.wav\",b.bvh,AUTO\r\n",
+            folder,
+        )
+        .expect("valid");
+        assert_eq!(recordings[0].audio, folder.join("a, b.wav"));
+        assert_eq!(recordings[0].strokes, None);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_manifests_never_panic(text in "\\PC{0,120}") {
+            let _ = parse_manifest(&text, Path::new(""));
+        }
+
+        #[test]
+        fn truncated_manifests_never_panic(cut in 0usize..80) {
+            let text = "audio,bvh,strokes\n\"a.wav\",b.bvh,auto\n# x\nc.wav,d.bvh,e.csv\n";
+            let cut = (0..=cut.min(text.len())).rev().find(|&c| text.is_char_boundary(c)).unwrap_or(0);
+            let _ = parse_manifest(&text[..cut], Path::new(""));
+        }
     }
 
     #[test]

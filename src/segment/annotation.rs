@@ -17,7 +17,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use super::Hand;
-use super::csv::{Field, Records, SyntaxError, is_blank};
+use crate::csv_records::{Field, Records, SyntaxError};
 
 /// One stroke as a person annotated it.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,30 +307,19 @@ pub fn read_annotation_csv(path: &Path) -> Result<Vec<AnnotatedStroke>, Annotati
 pub fn parse_annotation_csv(bytes: &[u8]) -> Result<Vec<AnnotatedStroke>, ParseError> {
     let text = std::str::from_utf8(bytes).map_err(|e| utf8_error(bytes, e))?;
     let mut records = Records::new(text);
-    let header = loop {
-        match records.next_record() {
-            None => {
-                return Err(ParseError {
-                    line: 1,
-                    column: None,
-                    kind: ParseErrorKind::Empty,
-                });
-            }
-            Some(record) => {
-                let record = record?;
-                if !is_blank(record) {
-                    break header_columns(record)?;
-                }
-            }
+    let header = match records.next_filled_record() {
+        None => {
+            return Err(ParseError {
+                line: 1,
+                column: None,
+                kind: ParseErrorKind::Empty,
+            });
         }
+        Some(record) => header_columns(record?)?,
     };
     let mut strokes = Vec::new();
-    while let Some(record) = records.next_record() {
-        let record = record?;
-        if is_blank(record) {
-            continue;
-        }
-        strokes.push(parse_row(&header.0, record)?);
+    while let Some(record) = records.next_filled_record() {
+        strokes.push(parse_row(&header.0, record?)?);
     }
     Ok(strokes)
 }

@@ -9,7 +9,6 @@
 
 mod annotation;
 mod auto;
-mod csv;
 mod wrist_csv;
 
 pub use annotation::{

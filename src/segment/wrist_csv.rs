@@ -9,7 +9,7 @@
 //! every problem is a [`WristCsvError`] with its line and column.
 
 use super::WristTrack;
-use super::csv::{Records, SyntaxError, is_blank};
+use crate::csv_records::{Records, SyntaxError};
 
 /// The header the wrist CSV must have.
 pub const WRIST_CSV_HEADER: [&str; 7] = ["time", "lx", "ly", "lz", "rx", "ry", "rz"];
@@ -128,43 +128,33 @@ pub fn parse_wrist_csv(bytes: &[u8]) -> Result<WristTrack, WristCsvError> {
         err(line, None, WristCsvErrorKind::NotUtf8)
     })?;
     let mut records = Records::new(text);
-    let header_ok = loop {
-        match records.next_record() {
-            None => {
-                return Err(err(1, None, WristCsvErrorKind::TooShort { found: 0 }));
+    let header_line = match records.next_filled_record() {
+        None => return Err(err(1, None, WristCsvErrorKind::TooShort { found: 0 })),
+        Some(record) => {
+            let record = record?;
+            let names: Vec<&str> = record.iter().map(|f| f.text.trim()).collect();
+            if names.len() != WRIST_CSV_HEADER.len()
+                || names
+                    .iter()
+                    .zip(WRIST_CSV_HEADER)
+                    .any(|(a, b)| !a.eq_ignore_ascii_case(b))
+            {
+                return Err(err(
+                    record[0].line,
+                    None,
+                    WristCsvErrorKind::BadHeader {
+                        found: names.join(","),
+                    },
+                ));
             }
-            Some(record) => {
-                let record = record?;
-                if is_blank(record) {
-                    continue;
-                }
-                let names: Vec<&str> = record.iter().map(|f| f.text.trim()).collect();
-                if names.len() != WRIST_CSV_HEADER.len()
-                    || names
-                        .iter()
-                        .zip(WRIST_CSV_HEADER)
-                        .any(|(a, b)| !a.eq_ignore_ascii_case(b))
-                {
-                    return Err(err(
-                        record[0].line,
-                        None,
-                        WristCsvErrorKind::BadHeader {
-                            found: names.join(","),
-                        },
-                    ));
-                }
-                break record[0].line;
-            }
+            record[0].line
         }
     };
     let mut times: Vec<(f64, usize)> = Vec::new();
     let mut left = Vec::new();
     let mut right = Vec::new();
-    while let Some(record) = records.next_record() {
+    while let Some(record) = records.next_filled_record() {
         let record = record?;
-        if is_blank(record) {
-            continue;
-        }
         let line = record[0].line;
         if record.len() != WRIST_CSV_HEADER.len() {
             return Err(err(
@@ -211,7 +201,7 @@ pub fn parse_wrist_csv(bytes: &[u8]) -> Result<WristTrack, WristCsvError> {
     }
     if times.len() < 2 {
         return Err(err(
-            times.last().map_or(header_ok, |t| t.1),
+            times.last().map_or(header_line, |t| t.1),
             None,
             WristCsvErrorKind::TooShort { found: times.len() },
         ));
