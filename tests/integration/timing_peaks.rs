@@ -4,21 +4,13 @@
 
 use std::path::{Path, PathBuf};
 
-use expressgesture::audio::{DecodeLimits, decode_file};
 use expressgesture::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use expressgesture::timing::{PeakSettings, pitch_peaks};
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/timing")
-        .join(name)
-}
+use crate::helpers::{decode, shared};
 
-fn shared(relative: &str) -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(relative);
-    path.exists().then_some(path)
+fn fixture(name: &str) -> PathBuf {
+    crate::helpers::fixture("timing", name)
 }
 
 /// Rows of a two-column numeric CSV with a header.
@@ -128,7 +120,7 @@ fn peaks_of_our_own_contour_match_the_reference_on_shared_speech() {
             eprintln!("skipped: ../shared/data not present");
             return;
         };
-        let clip = decode_file(&wav, &DecodeLimits::default()).unwrap();
+        let clip = decode(&wav);
         let tracker = PitchTracker::new(clip.sample_rate_hz(), PitchSettings::default()).unwrap();
         let found = peak_times(&tracker.track(clip.samples()));
         let f1 = f1_within(&found, &expected_times(&peaks), 0.020);

@@ -6,8 +6,8 @@
 //! The engine is [`TestEngine`]: it decodes with the real `audio::decode` (so bad audio takes the
 //! real error paths), tracks pitch with the real `pitch::PitchTracker`, places slots with the
 //! real `timing::slots`, and builds a real `Schedule` from them. Its other behaviours block,
-//! sleep or panic to exercise admission, deadlines and shutdown. `spawn_app` takes the service
-//! as a parameter: switching these tests to the real engine is one line in `engine()`.
+//! sleep or panic to exercise admission, deadlines and shutdown. `spawn_app` (in `helpers`) takes
+//! the service as a parameter; `http_engine.rs` runs the real engine behind it.
 
 use std::io::Cursor;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -24,10 +24,12 @@ use expressgesture::schedule::{
 use expressgesture::segment::Hand;
 use expressgesture::server::negotiate::{GENERATE_PARAMS, ParamKind};
 use expressgesture::server::routes::ROUTES;
-use expressgesture::server::{AppState, Application, ServeArgs, Settings};
+use expressgesture::server::{AppState, ServeArgs, Settings};
 use expressgesture::timing::{self, PeakSettings};
 use reqwest::StatusCode;
 use serde_json::Value;
+
+use crate::helpers::{TestApp, error_code, spawn_app};
 
 // ---------------------------------------------------------------------------------------------
 // The test engine
@@ -265,93 +267,6 @@ impl GestureService for TestEngine {
 /// (e.g. `Arc::new(Engine::load(db, model)?)`).
 fn engine() -> Arc<dyn GestureService> {
     TestEngine::new(Behaviour::Real)
-}
-
-// ---------------------------------------------------------------------------------------------
-// Harness
-
-struct TestApp {
-    base: String,
-    state: AppState,
-    client: reqwest::Client,
-    server: tokio::task::JoinHandle<std::io::Result<()>>,
-}
-
-/// Starts the service on a random port with `service` and the settings `configure` leaves.
-async fn spawn_app(
-    service: Arc<dyn GestureService>,
-    configure: impl FnOnce(&mut ServeArgs),
-) -> TestApp {
-    let mut args = ServeArgs {
-        // A random free port, so tests run in parallel.
-        addr: "127.0.0.1:0".parse().unwrap(),
-        workers: Some(2),
-        ..ServeArgs::default()
-    };
-    configure(&mut args);
-    let settings = Settings::from_args(&args).expect("test settings");
-    let app = Application::build(AppState::with_service(settings, service))
-        .await
-        .expect("bind");
-    let base = format!("http://{}", app.local_addr().unwrap());
-    let state = app.state().clone();
-    let server = tokio::spawn(app.run_until_stopped());
-    TestApp {
-        base,
-        state,
-        client: reqwest::Client::new(),
-        server,
-    }
-}
-
-impl TestApp {
-    fn url(&self, path: &str) -> String {
-        format!("{}{path}", self.base)
-    }
-
-    async fn get(&self, path: &str) -> reqwest::Response {
-        self.client.get(self.url(path)).send().await.unwrap()
-    }
-
-    async fn post_wav(&self, query: &str, wav: Vec<u8>) -> reqwest::Response {
-        self.client
-            .post(self.url(&format!("/v1/gestures{query}")))
-            .header("content-type", "audio/wav")
-            .body(wav)
-            .send()
-            .await
-            .unwrap()
-    }
-}
-
-/// The error envelope's code, checking its shape and that it carries the response's request id.
-async fn error_code(response: reqwest::Response) -> (StatusCode, String) {
-    let status = response.status();
-    let header_id = response
-        .headers()
-        .get("x-request-id")
-        .expect("x-request-id on every response")
-        .to_str()
-        .unwrap()
-        .to_owned();
-    assert_eq!(
-        response.headers()["content-type"],
-        "application/json",
-        "error content type"
-    );
-    let body: Value = response.json().await.unwrap();
-    let error = &body["error"];
-    assert_eq!(error["request_id"], header_id.as_str(), "{body}");
-    assert!(
-        error["message"].as_str().is_some_and(|m| !m.is_empty()),
-        "{body}"
-    );
-    let code = error["code"].as_str().unwrap().to_owned();
-    assert!(
-        expressgesture::server::error::CODES.contains(&(status.as_u16(), code.as_str())),
-        "{status} {code} not a listed pair"
-    );
-    (status, code)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1010,8 +925,8 @@ async fn graceful_shutdown_finishes_in_flight_requests_then_stops() {
 /// Runs the real `serve` path (`server::run`, signals included) when the test binary is
 /// re-executed by `sigterm_stops_the_real_server_with_exit_0`, or by hand for external tools
 /// (schemathesis, load generators):
-/// `EXPRESSGESTURE_TEST_SERVE=1 EXPRESSGESTURE_ADDR=127.0.0.1:8099 cargo test --release --test http
-///  -- --ignored --exact serve_test_engine_until_sigterm --nocapture`.
+/// `EXPRESSGESTURE_TEST_SERVE=1 EXPRESSGESTURE_ADDR=127.0.0.1:8099 cargo test --release --test
+///  integration -- --ignored --exact http::serve_test_engine_until_sigterm --nocapture`.
 #[test]
 #[ignore = "a server for other processes; see its doc comment"]
 fn serve_test_engine_until_sigterm() {
@@ -1040,7 +955,7 @@ fn sigterm_stops_the_real_server_with_exit_0() {
         .args([
             "--ignored",
             "--exact",
-            "serve_test_engine_until_sigterm",
+            "http::serve_test_engine_until_sigterm",
             "--nocapture",
         ])
         .env("EXPRESSGESTURE_TEST_SERVE", "1")

@@ -2,19 +2,12 @@
 //! bit for bit the rows of the fresh per-segment analysis, on real speech with overlapping,
 //! nested, adjacent, off-grid, edge and too-short segments.
 
-use std::path::Path;
-
-use expressgesture::audio::{DecodeLimits, decode_file};
 use expressgesture::gemaps::{Extractor, FeatureSet, SampleRange};
 
+use crate::helpers::{decode, fixture};
+
 fn clip(name: &str) -> Vec<f32> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/gemaps")
-        .join(name);
-    decode_file(&path, &DecodeLimits::default())
-        .expect("fixture decodes")
-        .samples()
-        .to_vec()
+    decode(&fixture("gemaps", name)).samples().to_vec()
 }
 
 /// Overlapping windows as the pipeline makes them (lengths 0.3–3 s at a 0.37 s stride, starts

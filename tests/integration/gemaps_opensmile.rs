@@ -7,20 +7,16 @@
 
 use std::path::{Path, PathBuf};
 
-use expressgesture::audio::{DecodeLimits, decode_file};
 use expressgesture::gemaps::{Extractor, FeatureSet, SampleRange};
 
+use crate::helpers::{binary, decode};
+
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/gemaps")
-        .join(name)
+    crate::helpers::fixture("gemaps", name)
 }
 
 fn samples(name: &str) -> Vec<f32> {
-    decode_file(&fixture(name), &DecodeLimits::default())
-        .expect("fixture decodes")
-        .samples()
-        .to_vec()
+    decode(&fixture(name)).samples().to_vec()
 }
 
 /// Rows of a CSV with a header, as numbers ("nan" parses as NaN).
@@ -208,7 +204,7 @@ fn white_noise_has_no_voiced_features_and_matches_opensmile() {
 // The `features` subcommand: the same numbers through the CSV contract of architecture.md §3.
 
 fn features_cli(args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+    binary()
         .arg("features")
         .args(args)
         .output()

@@ -1,7 +1,7 @@
 //! BVH reading and writing on committed fixtures (see `tests/fixtures/README-motion.md`), the
 //! whole Bandai Namco gesture set when `../shared/data` is present, and arbitrary bytes.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use expressgesture::motion::bvh::{self, BvhErrorKind};
 use expressgesture::motion::fk::ForwardKinematics;
@@ -10,15 +10,12 @@ use expressgesture::motion::{JointMap, Motion};
 use proptest::prelude::*;
 
 fn fixture(name: &str) -> Vec<u8> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/motion")
-        .join(name);
+    let p = crate::helpers::fixture("motion", name);
     std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 fn bandai_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/bandai_namco_gestures");
-    d.is_dir().then_some(d)
+    crate::helpers::shared("data/bandai_namco_gestures").filter(|d| d.is_dir())
 }
 
 /// Every node's world position must agree between two motions (the second may lack a folded

@@ -1,27 +1,8 @@
 //! The command line as a user meets it: exit codes, the one-line error, output formats and files.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_expressgesture"))
-}
-
-fn example_wav() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech_lj001-0001.wav")
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn stderr_last_line(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr)
-        .lines()
-        .last()
-        .unwrap_or_default()
-        .to_owned()
-}
+use crate::helpers::{example_wav, run_cli as run, stderr_last_line};
 
 fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.path().join(name);

@@ -15,7 +15,6 @@
 //! ignored. The numbers are printed per video; `docs/segmentation.md` records them.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use expressgesture::motion;
 use expressgesture::segment::{
@@ -32,8 +31,7 @@ const DEFAULT_FLOOR: f64 = 0.25;
 const UNSPLIT_FLOOR: f64 = 0.34;
 
 fn data_dir() -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/gesture_phase_uci");
-    dir.join("a1_raw.csv").is_file().then_some(dir)
+    crate::helpers::shared("data/gesture_phase_uci").filter(|dir| dir.join("a1_raw.csv").is_file())
 }
 
 /// One stretch of a recording without a pause in its timestamps.
@@ -240,9 +238,7 @@ fn the_labels_are_read_as_the_dataset_documents_them() {
 }
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/segment")
-        .join(name)
+    crate::helpers::fixture("segment", name)
 }
 
 #[test]
@@ -312,7 +308,7 @@ fn a_wrist_csv_with_a_dropped_frame_is_refused_at_the_gap() {
 }
 
 fn segment_cli(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+    let out = crate::helpers::binary()
         .arg("segment")
         .args(args)
         .output()
@@ -402,11 +398,12 @@ fn segment_refuses_bad_input_with_exit_2_and_one_error_line() {
 
 #[test]
 fn the_bandai_takes_give_enough_single_phase_strokes_for_the_default_database() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/bandai_namco_gestures");
-    if !dir.join("manifest.csv").is_file() {
+    let Some(dir) = crate::helpers::shared("data/bandai_namco_gestures/manifest.csv")
+        .and_then(|manifest| manifest.parent().map(Path::to_path_buf))
+    else {
         println!("skipped: ../shared/data not present");
         return;
-    }
+    };
     let mut files = Vec::new();
     for set in ["dataset-1", "dataset-2"] {
         for entry in std::fs::read_dir(dir.join(set)).expect("dataset folder") {

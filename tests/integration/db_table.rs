@@ -1,8 +1,6 @@
 //! The table file: round trips, determinism, integrity checks that tell truncation, corruption
 //! and a wrong version apart, the memory-mapped reader, building from BVH, and arbitrary bytes.
 
-use std::path::Path;
-
 use expressgesture::db::format::FORMAT_VERSION;
 use expressgesture::db::ingest::{self, BuildSettings, StrokeSpec};
 use expressgesture::db::{
@@ -16,9 +14,7 @@ use expressgesture::segment::{Hand, StrokeInterval};
 use proptest::prelude::*;
 
 fn fixture_path(name: &str) -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/fixtures/motion")
-        .join(name)
+    crate::helpers::fixture("motion", name)
 }
 
 fn test_motion() -> Motion {
@@ -320,22 +316,12 @@ proptest! {
 
 mod cli {
     use std::path::Path;
-    use std::process::{Command, Output};
+    use std::process::Output;
+
+    use crate::helpers::{binary, stderr_last_line as last_stderr_line};
 
     fn run(args: &[&str], cwd: &Path) -> Output {
-        Command::new(env!("CARGO_BIN_EXE_expressgesture"))
-            .args(args)
-            .current_dir(cwd)
-            .output()
-            .unwrap()
-    }
-
-    fn last_stderr_line(o: &Output) -> String {
-        String::from_utf8_lossy(&o.stderr)
-            .lines()
-            .last()
-            .unwrap_or("")
-            .to_string()
+        binary().args(args).current_dir(cwd).output().unwrap()
     }
 
     /// A folder with the Bandai fixture and an annotation CSV naming two strokes in it.

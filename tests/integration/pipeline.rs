@@ -2,36 +2,22 @@
 //! determinism, placement, phase bookkeeping, continuity at every boundary, and a golden
 //! Schedule for the shipped speech sample.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use expressgesture::audio::{Clip, DecodeLimits, decode_file};
+use expressgesture::audio::Clip;
 use expressgesture::motion::{Motion, bvh};
-use expressgesture::pipeline::{Engine, GenerateRequest};
+use expressgesture::pipeline::GenerateRequest;
 use expressgesture::schedule::{PreparationFrom, Schedule};
 use glam::DQuat;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn engine() -> Engine<memmap2::Mmap> {
-    Engine::load(
-        &root().join("db/default.egdb"),
-        &root().join("models/prior.json"),
-    )
-    .unwrap()
-}
+use crate::helpers::{binary, decode, example_wav, real_engine as engine, repo};
 
 fn example() -> Clip {
-    decode_file(
-        &root().join("examples/speech_lj001-0001.wav"),
-        &DecodeLimits::default(),
-    )
-    .unwrap()
+    decode(&example_wav())
 }
 
 fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures/pipeline").join(name)
+    crate::helpers::fixture("pipeline", name)
 }
 
 /// Local rotation of every rotating joint at every frame.
@@ -203,12 +189,13 @@ fn boundaries_are_no_faster_than_the_mocap_strokes() {
 
 #[test]
 fn four_minutes_of_speech_give_varied_gestures_at_conversational_rate() {
-    let path = root().join("../shared/data/speech_ljspeech_coqui/LJ001_0001-0032_concat_16k.wav");
-    if !path.exists() {
+    let Some(path) =
+        crate::helpers::shared("data/speech_ljspeech_coqui/LJ001_0001-0032_concat_16k.wav")
+    else {
         eprintln!("skipped: ../shared/data not present");
         return;
-    }
-    let clip = decode_file(&path, &DecodeLimits::default()).unwrap();
+    };
+    let clip = decode(&path);
     let (schedule, motion) = engine().run(&clip, &GenerateRequest::default()).unwrap();
     let n = schedule.gestures.len();
     let mut ids: Vec<u32> = schedule
@@ -285,9 +272,9 @@ fn the_schedule_of_the_shipped_sample_matches_its_golden_file() {
 fn the_served_database_description_is_what_db_inspect_prints() {
     use expressgesture::pipeline::GestureService;
     let served = engine().database_json();
-    let output = std::process::Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+    let output = binary()
         .args(["db", "inspect", "--json"])
-        .arg(root().join("db/default.egdb"))
+        .arg(repo("db/default.egdb"))
         .output()
         .unwrap();
     assert!(output.status.success());

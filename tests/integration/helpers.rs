@@ -1,0 +1,160 @@
+//! What the test modules share: paths into the repository, its fixtures and the optional shared
+//! data, decoding, the binary, the real engine, and the HTTP harness (`spawn_app`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::Arc;
+
+use expressgesture::audio::{Clip, DecodeLimits, decode_file};
+use expressgesture::pipeline::{Engine, GestureService};
+use expressgesture::server::{AppState, Application, ServeArgs, Settings};
+use reqwest::StatusCode;
+use serde_json::Value;
+
+// ---------------------------------------------------------------------------------------------
+// Files
+
+/// A path inside the repository.
+pub fn repo(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(relative)
+}
+
+/// A committed fixture: `tests/fixtures/<folder>/<name>` (each folder's README names its sources).
+pub fn fixture(folder: &str, name: &str) -> PathBuf {
+    repo("tests/fixtures").join(folder).join(name)
+}
+
+/// A path under `../shared`, when that tree is present; tests that sweep it print `skipped: …`
+/// and pass without it.
+pub fn shared(relative: &str) -> Option<PathBuf> {
+    let path = repo("../shared").join(relative);
+    path.exists().then_some(path)
+}
+
+/// The public-domain speech sample the README's run command uses.
+pub fn example_wav() -> PathBuf {
+    repo("examples/speech_lj001-0001.wav")
+}
+
+/// `path` decoded with the default limits; panics naming the file.
+pub fn decode(path: &Path) -> Clip {
+    decode_file(path, &DecodeLimits::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The binary
+
+pub fn binary() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_expressgesture"))
+}
+
+/// Runs the binary with `args` and waits for it.
+pub fn run_cli(args: &[&str]) -> Output {
+    binary().args(args).output().expect("the binary runs")
+}
+
+/// The last line on stderr: where the CLI puts its one-line `error: …`.
+pub fn stderr_last_line(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr)
+        .lines()
+        .last()
+        .unwrap_or_default()
+        .to_owned()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The real engine
+
+/// The engine on the shipped database and model, as `generate` and `serve` load it by default.
+pub fn real_engine() -> Engine<memmap2::Mmap> {
+    Engine::load(&repo("db/default.egdb"), &repo("models/prior.json"))
+        .expect("the shipped database and model load")
+}
+
+// ---------------------------------------------------------------------------------------------
+// HTTP over a real socket
+
+pub struct TestApp {
+    pub base: String,
+    pub state: AppState,
+    pub client: reqwest::Client,
+    pub server: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+/// Starts the service on a random port with `service` and the settings `configure` leaves.
+pub async fn spawn_app(
+    service: Arc<dyn GestureService>,
+    configure: impl FnOnce(&mut ServeArgs),
+) -> TestApp {
+    let mut args = ServeArgs {
+        // A random free port, so tests run in parallel.
+        addr: "127.0.0.1:0".parse().unwrap(),
+        workers: Some(2),
+        ..ServeArgs::default()
+    };
+    configure(&mut args);
+    let settings = Settings::from_args(&args).expect("test settings");
+    let app = Application::build(AppState::with_service(settings, service))
+        .await
+        .expect("bind");
+    let base = format!("http://{}", app.local_addr().unwrap());
+    let state = app.state().clone();
+    let server = tokio::spawn(app.run_until_stopped());
+    TestApp {
+        base,
+        state,
+        client: reqwest::Client::new(),
+        server,
+    }
+}
+
+impl TestApp {
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub async fn get(&self, path: &str) -> reqwest::Response {
+        self.client.get(self.url(path)).send().await.unwrap()
+    }
+
+    pub async fn post_wav(&self, query: &str, wav: Vec<u8>) -> reqwest::Response {
+        self.client
+            .post(self.url(&format!("/v1/gestures{query}")))
+            .header("content-type", "audio/wav")
+            .body(wav)
+            .send()
+            .await
+            .unwrap()
+    }
+}
+
+/// The error envelope's code, checking its shape and that it carries the response's request id.
+pub async fn error_code(response: reqwest::Response) -> (StatusCode, String) {
+    let status = response.status();
+    let header_id = response
+        .headers()
+        .get("x-request-id")
+        .expect("x-request-id on every response")
+        .to_str()
+        .unwrap()
+        .to_owned();
+    assert_eq!(
+        response.headers()["content-type"],
+        "application/json",
+        "error content type"
+    );
+    let body: Value = response.json().await.unwrap();
+    let error = &body["error"];
+    assert_eq!(error["request_id"], header_id.as_str(), "{body}");
+    assert!(
+        error["message"].as_str().is_some_and(|m| !m.is_empty()),
+        "{body}"
+    );
+    let code = error["code"].as_str().unwrap().to_owned();
+    assert!(
+        expressgesture::server::error::CODES.contains(&(status.as_u16(), code.as_str())),
+        "{status} {code} not a listed pair"
+    );
+    (status, code)
+}
