@@ -1,4 +1,8 @@
-//! Audio decoding: WAV bytes → [`Clip`], mono at [`ANALYSIS_RATE_HZ`].
+//! Audio decoding: WAV, FLAC, MP3 or Ogg Vorbis bytes → [`Clip`], mono at [`ANALYSIS_RATE_HZ`].
+//!
+//! The format is recognised by its magic bytes ([`sniff`]), never by a file name or media type.
+//! WAV is read by hound (integer PCM straight from the data chunk); the compressed formats by
+//! symphonia ([`compressed`]).
 //!
 //! Every analysis stage (pitch, features) is specified at 16 kHz
 //! (`shared/docs/audio-features-spec.md`), so decoding ends in one canonical form: channels
@@ -9,6 +13,12 @@
 //! that says what was found, and no byte string makes this module panic.
 
 use std::io::Cursor;
+
+mod compressed;
+pub mod sniff;
+
+use compressed::Decoded;
+use sniff::Sniffed;
 
 use rubato::audioadapter_buffers::direct::InterleavedSlice;
 use rubato::{Fft, FixedSync, Resampler, WindowFunction};
@@ -97,7 +107,16 @@ pub enum AudioError {
     /// The file could not be read at all.
     #[error("cannot read the file: {0}")]
     Unreadable(String),
-    /// The bytes are not a RIFF/WAVE file, or its header is malformed.
+    /// The bytes are in no format recognised.
+    #[error("not a supported audio file: {found}; send WAV, FLAC, MP3 or Ogg Vorbis")]
+    NotAudio {
+        /// What the bytes start with.
+        found: String,
+    },
+    /// A format that is recognised but not decoded (Ogg Opus, AAC, WebM …).
+    #[error("{0} is not supported; send WAV, FLAC, MP3 or Ogg Vorbis")]
+    UnsupportedFormat(&'static str),
+    /// The bytes start as a RIFF/WAVE file, but its header is malformed.
     #[error("not a WAV file: {0}")]
     NotWav(String),
     /// A WAV file in an encoding this service does not decode.
@@ -111,8 +130,30 @@ pub enum AudioError {
         /// Samples actually present.
         decoded: u64,
     },
+    /// A compressed stream ends before the length its header declares.
+    #[error(
+        "{format} stream truncated at {decoded_s:.3} s of the {declared_s:.3} s its header declares"
+    )]
+    StreamTruncated {
+        /// The format's name.
+        format: &'static str,
+        /// Audio decoded before the stream ended.
+        decoded_s: f64,
+        /// The length the stream's header declares.
+        declared_s: f64,
+    },
+    /// A compressed stream the decoder rejects partway (or at its start).
+    #[error("corrupt {format} stream at {at_s:.3} s: {message}")]
+    CorruptStream {
+        /// The format's name.
+        format: &'static str,
+        /// Where decoding stopped.
+        at_s: f64,
+        /// What the decoder said.
+        message: String,
+    },
     /// A valid header with no samples.
-    #[error("the WAV file holds no samples")]
+    #[error("the audio file holds no samples")]
     NoSamples,
     /// Fewer samples than [`MIN_DURATION_S`].
     #[error("audio is {duration_s:.3} s long; at least {MIN_DURATION_S} s is needed")]
@@ -150,24 +191,84 @@ pub enum AudioError {
     },
 }
 
-/// Decodes a WAV file held in memory to a mono [`Clip`] at [`ANALYSIS_RATE_HZ`].
+/// Decodes an audio file held in memory (WAV, FLAC, MP3 or Ogg Vorbis, recognised by content)
+/// to a mono [`Clip`] at [`ANALYSIS_RATE_HZ`].
 ///
 /// # Errors
 /// [`AudioError`] for anything that is not a decodable, finite, long-enough clip within `limits`.
 pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
-    let reader = hound::WavReader::new(Cursor::new(bytes)).map_err(|e| header_error(e, bytes))?;
-    let spec = reader.spec();
-    if spec.sample_rate < MIN_SOURCE_RATE_HZ {
-        return Err(AudioError::SampleRateTooLow {
-            rate_hz: spec.sample_rate,
+    let decoded = match sniff::sniff(bytes) {
+        Sniffed::Wav => decode_wav(bytes, limits)?,
+        format @ (Sniffed::Flac | Sniffed::Mp3 | Sniffed::OggVorbis | Sniffed::OggFlac) => {
+            compressed::decode(bytes, format, limits)?
+        }
+        Sniffed::Unsupported(name) => return Err(AudioError::UnsupportedFormat(name)),
+        Sniffed::Unknown => {
+            return Err(AudioError::NotAudio {
+                found: describe_start(bytes),
+            });
+        }
+    };
+    let Decoded {
+        mono,
+        rate_hz,
+        channels,
+    } = decoded;
+    if let Some((index, &value)) = mono
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !s.is_finite() || s.abs() > MAX_SAMPLE_MAGNITUDE)
+    {
+        return Err(AudioError::InvalidSamples {
+            index: index as u64,
+            time_s: index as f64 / f64::from(rate_hz),
+            value,
         });
     }
-    if spec.sample_rate > MAX_SOURCE_RATE_HZ {
+    let duration_s = mono.len() as f64 / f64::from(rate_hz);
+    if duration_s < MIN_DURATION_S {
+        return Err(AudioError::TooShort { duration_s });
+    }
+    let samples = resample_to_analysis_rate(mono, rate_hz);
+    Ok(Clip {
+        samples,
+        source_rate_hz: rate_hz,
+        source_channels: channels,
+    })
+}
+
+/// Refuses a source rate outside [`MIN_SOURCE_RATE_HZ`]..=[`MAX_SOURCE_RATE_HZ`].
+fn check_source_rate(rate_hz: u32) -> Result<(), AudioError> {
+    if rate_hz < MIN_SOURCE_RATE_HZ {
+        return Err(AudioError::SampleRateTooLow { rate_hz });
+    }
+    if rate_hz > MAX_SOURCE_RATE_HZ {
         return Err(AudioError::UnsupportedEncoding(format!(
-            "sample rate {} Hz; at most {MAX_SOURCE_RATE_HZ} Hz is supported",
-            spec.sample_rate
+            "sample rate {rate_hz} Hz; at most {MAX_SOURCE_RATE_HZ} Hz is supported"
         )));
     }
+    Ok(())
+}
+
+/// The first bytes of an unrecognised input, for the refusal.
+fn describe_start(bytes: &[u8]) -> String {
+    if bytes.is_empty() {
+        return "the input is empty".to_owned();
+    }
+    let head = &bytes[..bytes.len().min(8)];
+    let hex: Vec<String> = head.iter().map(|b| format!("{b:02x}")).collect();
+    let text: String = head
+        .iter()
+        .map(|&b| if b.is_ascii_graphic() || b == b' ' { char::from(b) } else { '.' })
+        .collect();
+    format!("it starts with bytes {} ({text:?})", hex.join(" "))
+}
+
+/// A RIFF/WAVE file → mono at its own rate.
+fn decode_wav(bytes: &[u8], limits: &DecodeLimits) -> Result<Decoded, AudioError> {
+    let reader = hound::WavReader::new(Cursor::new(bytes)).map_err(|e| header_error(e, bytes))?;
+    let spec = reader.spec();
+    check_source_rate(spec.sample_rate)?;
     let channels = usize::from(spec.channels);
     let declared = u64::from(reader.len());
     let declared_frames = declared / channels as u64;
@@ -213,26 +314,10 @@ pub fn decode(bytes: &[u8], limits: &DecodeLimits) -> Result<Clip, AudioError> {
             )));
         }
     };
-    if let Some((index, &value)) = mono
-        .iter()
-        .enumerate()
-        .find(|(_, s)| !s.is_finite() || s.abs() > MAX_SAMPLE_MAGNITUDE)
-    {
-        return Err(AudioError::InvalidSamples {
-            index: index as u64,
-            time_s: index as f64 / f64::from(spec.sample_rate),
-            value,
-        });
-    }
-    let duration_s = mono.len() as f64 / f64::from(spec.sample_rate);
-    if duration_s < MIN_DURATION_S {
-        return Err(AudioError::TooShort { duration_s });
-    }
-    let samples = resample_to_analysis_rate(mono, spec.sample_rate);
-    Ok(Clip {
-        samples,
-        source_rate_hz: spec.sample_rate,
-        source_channels: spec.channels,
+    Ok(Decoded {
+        mono,
+        rate_hz: spec.sample_rate,
+        channels: spec.channels,
     })
 }
 

@@ -4,7 +4,7 @@
 //! stdout or written atomically to `-o`.
 
 use std::fmt::Write as _;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -13,6 +13,7 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::builtin::{BUILTIN, Source};
 use crate::gemaps::{self, FeatureSet, SampleRange};
 use crate::matching::MatchMode;
 use crate::motion;
@@ -106,8 +107,8 @@ struct DbBuildArgs {
 
 #[derive(Debug, Args)]
 struct DbInspectArgs {
-    /// The table file.
-    file: PathBuf,
+    /// The table file, or @builtin for the one compiled in.
+    file: Source,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -118,14 +119,18 @@ struct DbInspectArgs {
 
 #[derive(Debug, Args)]
 struct DbVerifyArgs {
-    /// The table file.
-    file: PathBuf,
+    /// The table file, or @builtin for the one compiled in.
+    file: Source,
 }
+
+/// The audio argument that means standard input.
+const STDIN: &str = "-";
 
 /// An audio file argument with its decoding limit.
 #[derive(Debug, Args)]
 struct AudioInput {
-    /// Speech recording (WAV: PCM 8/16/24/32-bit or 32-bit float, any channels, ≥ 8 kHz).
+    /// Speech recording, or - for standard input: WAV (PCM 8/16/24/32-bit or 32-bit float),
+    /// FLAC, MP3 or Ogg Vorbis, recognised by content; any channels, ≥ 8 kHz.
     audio: PathBuf,
     /// Refuse recordings longer than this, in seconds.
     #[arg(long, default_value_t = 600.0, value_parser = positive_seconds)]
@@ -268,12 +273,12 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
-    /// The gesture database.
-    #[arg(long, default_value = "db/default.egdb")]
-    db: PathBuf,
-    /// The speech→parameter model.
-    #[arg(long, default_value = "models/prior.json")]
-    model: PathBuf,
+    /// The gesture database file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
+    db: Source,
+    /// The speech→parameter model file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_MODEL", default_value = BUILTIN, value_name = "FILE")]
+    model: Source,
     #[command(flatten)]
     tuning: TuningArgs,
 }
@@ -290,7 +295,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model = engine.model().description.as_str(),
         kind = ?engine.model().kind,
         "model {}",
-        args.model.display()
+        args.model
     );
     let clip = clip?;
     let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
@@ -500,8 +505,8 @@ fn serve(args: crate::server::ServeArgs) -> Result<(), Failure> {
 
 /// The engine `serve` runs, loaded once from the database and model files.
 fn load_engine(
-    db: &Path,
-    model: &Path,
+    db: &Source,
+    model: &Source,
 ) -> anyhow::Result<std::sync::Arc<dyn crate::pipeline::GestureService>> {
     Ok(std::sync::Arc::new(Engine::load(db, model)?))
 }
@@ -703,9 +708,18 @@ pub fn load_clip(path: &Path, max_audio_s: f64) -> Result<Clip, Failure> {
     let limits = DecodeLimits {
         max_duration_s: max_audio_s,
     };
-    let clip = audio::decode_file(path, &limits)
-        .with_context(|| format!("{}", path.display()))
-        .map_err(Failure::Input)?;
+    let clip = if path == Path::new(STDIN) {
+        let mut bytes = Vec::new();
+        std::io::stdin()
+            .lock()
+            .read_to_end(&mut bytes)
+            .context("cannot read the audio from standard input")
+            .map_err(Failure::Input)?;
+        audio::decode(&bytes, &limits).context("standard input")
+    } else {
+        audio::decode_file(path, &limits).with_context(|| format!("{}", path.display()))
+    }
+    .map_err(Failure::Input)?;
     tracing::info!(
         path = %path.display(),
         duration_s = clip.duration_s(),
@@ -807,9 +821,9 @@ fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn open_db(path: &Path) -> Result<crate::db::GestureDb<memmap2::Mmap>, Failure> {
-    crate::db::open_mmap(path)
-        .with_context(|| path.display().to_string())
+fn open_db(source: &Source) -> Result<crate::db::GestureDb<crate::db::TableBytes>, Failure> {
+    crate::db::open_source(source)
+        .with_context(|| source.to_string())
         .map_err(Failure::Input)
 }
 
@@ -819,7 +833,7 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
         (0..db.len())
             .map(|i| db.gesture(i))
             .collect::<Result<Vec<_>, _>>()
-            .with_context(|| args.file.display().to_string())
+            .with_context(|| args.file.to_string())
             .map_err(Failure::Input)?
     } else {
         Vec::new()
@@ -843,7 +857,7 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
         return write_json(None, &value);
     }
     let mut out = String::new();
-    let _ = writeln!(out, "{}", args.file.display());
+    let _ = writeln!(out, "{}", args.file);
     let _ = writeln!(out, "  id          {}", db.content_id());
     let _ = writeln!(out, "  format      version {}", summary.format_version);
     let _ = writeln!(
@@ -914,11 +928,11 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
 fn db_verify(args: &DbVerifyArgs) -> Result<(), Failure> {
     let db = open_db(&args.file)?;
     db.verify()
-        .with_context(|| args.file.display().to_string())
+        .with_context(|| args.file.to_string())
         .map_err(Failure::Input)?;
     let out = format!(
         "ok: {}: {} gestures, format version {}, every section checksum matches\n",
-        args.file.display(),
+        args.file,
         db.len(),
         crate::db::FORMAT_VERSION
     );

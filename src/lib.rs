@@ -49,6 +49,9 @@ pub mod synth;
 // Output: the Schedule JSON.
 pub mod schedule;
 
+// The default database and model compiled into the binary; where a command takes them from.
+pub mod builtin;
+
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
 

@@ -6,12 +6,12 @@
 //! in terms a front end can map to its own status codes.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use glam::DQuat;
 
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
-use crate::db::{DbError, GestureDb};
+use crate::builtin::{self, Source};
+use crate::db::{DbError, GestureDb, TableBytes};
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
 use crate::matching::{self, MatchMode, Matcher, Query, RankIndex, StrokeColumns, TransitionNeed};
 use crate::model::{Model, ModelKind};
@@ -245,33 +245,42 @@ impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
     }
 }
 
-impl Engine<memmap2::Mmap> {
-    /// Opens the database (memory map, full checksum verification) and the model file.
+impl Engine<TableBytes> {
+    /// Opens the database (a file through a memory map, or the built-in one; full checksum
+    /// verification either way) and the model.
     ///
     /// # Errors
-    /// [`LoadError`] naming the file and what is wrong with it.
-    pub fn load(db_path: &Path, model_path: &Path) -> Result<Self, LoadError> {
+    /// [`LoadError`] naming the file (or `@builtin`) and what is wrong with it.
+    pub fn load(db: impl Into<Source>, model: impl Into<Source>) -> Result<Self, LoadError> {
+        let (db_source, model_source) = (db.into(), model.into());
         let db_error = |source| LoadError::Database {
-            path: db_path.display().to_string(),
+            path: db_source.to_string(),
             source,
         };
-        let db = crate::db::open_mmap(db_path).map_err(db_error)?;
+        let db = crate::db::open_source(&db_source).map_err(db_error)?;
         db.verify().map_err(db_error)?;
-        let model_bytes = std::fs::read(model_path).map_err(|e| LoadError::Model {
-            path: model_path.display().to_string(),
-            message: format!("cannot read the file: {e}"),
-        })?;
-        let name = model_path.file_name().map_or_else(
-            || model_path.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        Self::from_parts(db, &model_bytes, &name).map_err(|e| match e {
+        let model_file;
+        let (model_bytes, name): (&[u8], String) = match &model_source {
+            Source::BuiltIn => (builtin::model_bytes(), builtin::model_file_name().to_owned()),
+            Source::File(path) => {
+                model_file = std::fs::read(path).map_err(|e| LoadError::Model {
+                    path: path.display().to_string(),
+                    message: format!("cannot read the file: {e}"),
+                })?;
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                (&model_file, name)
+            }
+        };
+        Self::from_parts(db, model_bytes, &name).map_err(|e| match e {
             LoadError::Model { message, .. } => LoadError::Model {
-                path: model_path.display().to_string(),
+                path: model_source.to_string(),
                 message,
             },
             LoadError::Unanimatable { message, .. } => LoadError::Unanimatable {
-                path: db_path.display().to_string(),
+                path: db_source.to_string(),
                 message,
             },
             other => other,
@@ -837,7 +846,7 @@ fn rig_of(meta: &crate::db::Metadata) -> Result<(Rig, Vec<Vec<usize>>), String> 
     ))
 }
 
-impl GestureService for Engine<memmap2::Mmap> {
+impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
     fn generate(
         &self,
         audio: &[u8],

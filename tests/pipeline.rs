@@ -14,7 +14,7 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn engine() -> Engine<memmap2::Mmap> {
+fn engine() -> Engine<expressgesture::db::TableBytes> {
     Engine::load(
         &root().join("db/default.egdb"),
         &root().join("models/prior.json"),

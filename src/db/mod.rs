@@ -6,7 +6,7 @@
 //! - [`format`]: the header and section table (magic, [`FORMAT_VERSION`], CRC-32 per section).
 //! - [`TableBuilder`]: rows in, file bytes out (deterministic: same rows → same bytes).
 //! - [`GestureDb`]: the read-only reader over any `AsRef<[u8]>` — a `Vec<u8>` in tests, a
-//!   memory map in production ([`open_mmap`]). Opening checks the header and section bounds only,
+//!   memory map or the built-in copy in production ([`open_mmap`], [`open_source`]). Opening checks the header and section bounds only,
 //!   so it costs the same for any file size; [`GestureDb::verify`] checks every checksum.
 //! - [`ingest`]: BVH files + stroke intervals → rows (what `db build` runs).
 //!
@@ -36,7 +36,7 @@ pub mod reader;
 
 pub use builder::{StrokeRow, TableBuilder};
 pub use format::FORMAT_VERSION;
-pub use mmap::open_mmap;
+pub use mmap::{TableBytes, open_mmap, open_source};
 pub use reader::{Description, GestureDb, GestureEntry, StrokeMotion, Summary};
 
 use crate::motion::{BodySpace, JointRoles, Skeleton};

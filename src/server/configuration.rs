@@ -7,10 +7,11 @@
 
 use std::fmt;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::time::Duration;
 
 use axum::http::HeaderValue;
+
+use crate::builtin::{BUILTIN, Source};
 
 /// The `serve` subcommand's flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -18,16 +19,12 @@ pub struct ServeArgs {
     /// Address to listen on (HOST:PORT).
     #[arg(long, env = "EXPRESSGESTURE_ADDR", default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
-    /// The gesture database file.
-    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = "db/default.egdb")]
-    pub db: PathBuf,
-    /// The speech→parameter model file.
-    #[arg(
-        long,
-        env = "EXPRESSGESTURE_MODEL",
-        default_value = "models/prior.json"
-    )]
-    pub model: PathBuf,
+    /// The gesture database file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
+    pub db: Source,
+    /// The speech→parameter model file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_MODEL", default_value = BUILTIN, value_name = "FILE")]
+    pub model: Source,
     /// Engine worker threads [default: one per core].
     #[arg(long, env = "EXPRESSGESTURE_WORKERS")]
     pub workers: Option<usize>,
@@ -56,8 +53,8 @@ impl Default for ServeArgs {
     fn default() -> Self {
         Self {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            db: PathBuf::from("db/default.egdb"),
-            model: PathBuf::from("models/prior.json"),
+            db: Source::BuiltIn,
+            model: Source::BuiltIn,
             workers: None,
             queue: None,
             max_body_mib: 64,
@@ -95,10 +92,10 @@ pub struct ConfigError {
 pub struct Settings {
     /// Address to listen on.
     pub addr: SocketAddr,
-    /// The gesture database file (for the start-up line; the engine is loaded by the caller).
-    pub db: PathBuf,
-    /// The model file (as above).
-    pub model: PathBuf,
+    /// The gesture database (for the start-up line; the engine is loaded by the caller).
+    pub db: Source,
+    /// The model (as above).
+    pub model: Source,
     /// Engine worker threads (≥ 1).
     pub workers: usize,
     /// Requests allowed to wait for a worker.
@@ -235,8 +232,8 @@ impl fmt::Display for Settings {
             "addr={} db={} model={} workers={} queue={} max_body_mib={} max_audio_s={} \
              deadline_s={} api_key={} cors_origin={}",
             self.addr,
-            self.db.display(),
-            self.model.display(),
+            self.db,
+            self.model,
             self.workers,
             self.queue,
             self.max_body_bytes / (1024 * 1024),

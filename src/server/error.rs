@@ -59,7 +59,7 @@ pub enum ApiError {
         message: String,
     },
     /// 400 `empty_body`: no audio in the request.
-    #[error("the request body is empty; send a WAV file as the body or as multipart field `audio`")]
+    #[error("the request body is empty; send the audio file as the body or as multipart field `audio`")]
     EmptyBody,
     /// 400 `invalid_multipart`: a multipart body that cannot be read or lacks the `audio` field.
     #[error("{0}")]
@@ -116,10 +116,12 @@ fn pipeline_message(error: &PipelineError) -> String {
         PipelineError::Audio(
             AudioError::NotWav(_)
             | AudioError::UnsupportedEncoding(_)
-            | AudioError::Truncated { .. },
+            | AudioError::Truncated { .. }
+            | AudioError::StreamTruncated { .. }
+            | AudioError::CorruptStream { .. },
         ) => format!(
-            "{error}; send a complete WAV file (PCM 8/16/24/32-bit or 32-bit float, any channel \
-             count, at least 8 kHz)"
+            "{error}; send a complete WAV (PCM 8/16/24/32-bit or 32-bit float), FLAC, MP3 or Ogg \
+             Vorbis file (any channel count, at least 8 kHz)"
         ),
         _ => error.to_string(),
     }
@@ -151,7 +153,13 @@ impl ApiError {
                 (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_media_type")
             }
             Self::Pipeline(P::Audio(
-                A::NotWav(_) | A::UnsupportedEncoding(_) | A::Truncated { .. },
+                A::NotAudio { .. }
+                | A::UnsupportedFormat(_)
+                | A::NotWav(_)
+                | A::UnsupportedEncoding(_)
+                | A::Truncated { .. }
+                | A::StreamTruncated { .. }
+                | A::CorruptStream { .. },
             )) => (StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_audio"),
             // A header without samples decodes but holds 0 s of audio: too short to analyse.
             Self::Pipeline(P::Audio(A::TooShort { .. } | A::NoSamples)) => {
@@ -325,6 +333,18 @@ mod tests {
         let audio = [
             AudioError::Unreadable("x".into()),
             AudioError::NotWav("x".into()),
+            AudioError::NotAudio { found: "x".into() },
+            AudioError::UnsupportedFormat("Ogg Opus"),
+            AudioError::StreamTruncated {
+                format: "MP3",
+                decoded_s: 1.0,
+                declared_s: 2.0,
+            },
+            AudioError::CorruptStream {
+                format: "FLAC",
+                at_s: 1.0,
+                message: "x".into(),
+            },
             AudioError::UnsupportedEncoding("x".into()),
             AudioError::Truncated {
                 declared: 2,

@@ -369,17 +369,27 @@ fn quality(media: &str, ranges: &[(String, f32)]) -> f32 {
 /// How the audio travels in the body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BodyKind {
-    /// The WAV file is the body.
+    /// The audio file is the body.
     Raw,
     /// `multipart/form-data`, the file in field `audio`.
     Multipart,
 }
 
-/// Raw audio media types accepted as the body.
+/// Raw audio media types accepted as the body. The type only says that the body is the audio
+/// file itself: the bytes decide which format it is (a WAV sent as `audio/mpeg` is decoded as
+/// WAV), because browsers and HTTP clients often label audio by file name, or not at all.
 pub const RAW_AUDIO_TYPES: &[&str] = &[
     "audio/wav",
     "audio/x-wav",
     "audio/wave",
+    "audio/vnd.wave",
+    "audio/flac",
+    "audio/x-flac",
+    "audio/mpeg",
+    "audio/mp3",
+    "audio/ogg",
+    "audio/vorbis",
+    "application/ogg",
     "application/octet-stream",
 ];
 
@@ -404,8 +414,8 @@ pub fn body_kind(headers: &HeaderMap) -> Result<BodyKind, ApiError> {
         Ok(BodyKind::Multipart)
     } else {
         Err(ApiError::UnsupportedMediaType(format!(
-            "Content-Type {} is not accepted; send the WAV file with Content-Type {} or as \
-             multipart/form-data field `audio`",
+            "Content-Type {} is not accepted; send the audio file (WAV, FLAC, MP3 or Ogg Vorbis) \
+             with Content-Type {} or as multipart/form-data field `audio`",
             if raw.is_empty() {
                 "(none)".to_string()
             } else {

@@ -110,7 +110,7 @@ async fn read_audio(request: Request, kind: BodyKind, limit: usize) -> Result<By
                 }
             }
             Err(ApiError::InvalidMultipart(
-                "the multipart body has no field named `audio`; put the WAV file there".into(),
+                "the multipart body has no field named `audio`; put the audio file there".into(),
             ))
         }
     }
