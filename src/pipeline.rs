@@ -163,7 +163,7 @@ pub enum AnimationFormat {
 
 impl AnimationFormat {
     /// The format a file name asks for: `.glb` (any case) is GLB, everything else BVH.
-    pub fn for_path(path: &Path) -> Self {
+    pub fn for_path(path: &std::path::Path) -> Self {
         match path.extension().and_then(|e| e.to_str()) {
             Some(e) if e.eq_ignore_ascii_case("glb") => Self::Glb,
             _ => Self::Bvh,

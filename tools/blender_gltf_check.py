@@ -17,6 +17,12 @@ import struct
 import sys
 
 import bpy
+import numpy
+
+# Debian's Blender 3.4 importer still says `numpy.bool`, an alias NumPy 1.24 (Debian 12's)
+# removed; give it back for this process so the stock importer runs unchanged.
+if not hasattr(numpy, "bool"):
+    numpy.bool = bool
 
 
 def glb_json(path):
@@ -92,9 +98,18 @@ def main(argv):
         camera_data = bpy.data.cameras.new("camera")
         camera = bpy.data.objects.new("camera", camera_data)
         scene.collection.objects.link(camera)
-        camera.location = (1.2, -3.6, 1.25)
-        camera.rotation_euler = (math.radians(88), 0.0, math.radians(18))
-        camera_data.lens = 40
+        # Aimed at the pelvis of the frame shown, wherever the root has walked to.
+        armature = armatures[0]
+        hips = armature.matrix_world @ armature.pose.bones[0].head
+        target = bpy.data.objects.new("target", None)
+        scene.collection.objects.link(target)
+        target.location = (hips.x, hips.y, hips.z + 0.25)
+        camera.location = (hips.x + 1.3, hips.y - 3.2, hips.z + 0.45)
+        aim = camera.constraints.new(type="TRACK_TO")
+        aim.target = target
+        aim.track_axis = "TRACK_NEGATIVE_Z"
+        aim.up_axis = "UP_Y"
+        camera_data.lens = 45
         scene.camera = camera
         sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", type="SUN"))
         sun.rotation_euler = (math.radians(50), 0.0, math.radians(30))
@@ -107,6 +122,7 @@ def main(argv):
         scene.render.engine = "CYCLES"
         scene.cycles.device = "CPU"
         scene.cycles.samples = 16
+        scene.cycles.use_denoising = False
         scene.render.resolution_x = 480
         scene.render.resolution_y = 640
         scene.render.filepath = render

@@ -2,14 +2,17 @@
 //! generated from the skeleton, and one animation with a key per frame.
 //!
 //! Written for any skeleton. Lengths become metres and the up axis +Y (the [`BodySpace`] says
-//! what the file uses), which are glTF's conventions. Every joint (end sites excluded) is a node
-//! named as in the skeleton, its translation the joint's offset and its rest rotation the
+//! what the file uses), which are glTF's conventions. Node i is skeleton node i: every joint a
+//! node named as in the skeleton, its translation the joint's offset and its rest rotation the
 //! identity — the bind pose is the skeleton's zero pose, so on the standard rig (T-pose bind) a
-//! viewer shows a T-pose before playing. The skin's inverse bind matrices are those of that pose.
+//! viewer shows a T-pose before playing; every end site a leaf node ([`super::rig::end_site_name`]
+//! names it). The skin lists the joints, end sites excluded; its inverse bind matrices are those
+//! of that pose.
 //!
 //! The mannequin is one tapered capsule per bone (joint → child joint or end site), weighted
 //! wholly to the bone's joint; capsules overlap at the joints, so bending opens no gaps. It
-//! exists so that any viewer shows a body: licence-free, one grey material, normals, no texture.
+//! exists so that any viewer shows a body: made here, so licence-free; one grey material,
+//! normals, no texture.
 //!
 //! The animation holds, for every joint with rotation channels, a rotation channel (unit
 //! quaternions, sign-continuous so that interpolation takes the short way), and for every joint
@@ -103,7 +106,7 @@ pub fn write(
             .collect();
         let translation = axes.position(joint.offset).as_vec3().to_array();
         let name = match (&joint.parent, joint.name.is_empty()) {
-            (Some(p), true) => format!("{}_End", skeleton.joints()[*p].name),
+            (Some(p), true) => super::rig::end_site_name(&skeleton.joints()[*p].name),
             _ => joint.name.clone(),
         };
         doc.root.nodes.push(json::Node {
@@ -226,8 +229,10 @@ struct MeshData {
     indices: Vec<u32>,
 }
 
-/// One capsule per bone. Its radius grows with the bone's length and with how much of the body
-/// hangs below its joint (so the spine is thicker than a finger of the same length).
+/// One capsule per bone, sized from the body's height H so that any skeleton looks like a body:
+/// the torso (bones of joints with at least half the skeleton below them, pelvis included) is
+/// 0.055 H thick, a limb bone 0.16 of its length (at most 0.035 H), and a long last bone (the
+/// head, to its end site) 0.4 of its length.
 fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData {
     let skeleton = motion.skeleton();
     let mut below = vec![0usize; skeleton.len()];
@@ -238,6 +243,14 @@ fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData 
             below[p] += below[i] + 1;
         }
     }
+    let joint_count = skeleton.joint_count();
+    let (lo, hi) = bind_m
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.y), hi.max(p.y))
+        });
+    // A skeleton without height (a chain lying flat) gets an adult's.
+    let height_m = if hi - lo > 0.1 { hi - lo } else { 1.75 };
     let mut mesh = MeshData::default();
     for (c, child) in skeleton.joints().iter().enumerate() {
         let Some(p) = child.parent else { continue };
@@ -246,7 +259,13 @@ fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData 
         if length < MIN_BONE_M {
             continue;
         }
-        let radius = (0.16 * length).max(0.0013 * below[p] as f64).clamp(0.006, 0.075);
+        let radius = if 2 * (below[p] + 1) >= joint_count {
+            0.055 * height_m
+        } else if child.end_site && length > 0.1 * height_m {
+            0.4 * length
+        } else {
+            (0.16 * length).clamp(0.006, 0.035 * height_m)
+        };
         capsule(&mut mesh, start, end, radius, 0.8 * radius, skin_index[p]);
     }
     mesh
@@ -735,6 +754,22 @@ mod tests {
         let per_capsule = 2 + 2 * CAP_RINGS * CAPSULE_SIDES;
         assert_eq!(positions.len(), 4 * per_capsule);
         assert!(reader.read_normals().is_some());
+    }
+
+    #[test]
+    fn the_standard_rig_keeps_its_52_joints_and_mixamo_end_site_names() {
+        let m = crate::motion::rig::t_pose(1.0 / 30.0);
+        let (doc, _) = written(&m, &centimetres());
+        let skin = doc.skins().next().unwrap();
+        assert_eq!(skin.joints().count(), crate::motion::rig::JOINT_COUNT);
+        let names: Vec<&str> = doc.nodes().filter_map(|n| n.name()).collect();
+        for leaf in ["HeadTop_End", "LeftHandIndex4", "RightToe_End"] {
+            assert!(names.contains(&leaf), "{leaf} in {names:?}");
+        }
+        assert_eq!(
+            doc.nodes().count(),
+            crate::motion::rig::JOINT_COUNT + crate::motion::rig::END_SITE_COUNT + 1
+        );
     }
 
     #[test]

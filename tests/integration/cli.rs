@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::helpers::{example_wav, run_cli as run, stderr_last_line};
+use crate::helpers::{assert_gltf_valid, example_wav, run_cli as run, stderr_last_line};
 
 fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.path().join(name);
@@ -232,35 +232,8 @@ fn help_and_version_exit_0() {
     assert!(run(&["pitch", "--help"]).status.success());
 }
 
-/// Whether an external checker can run here; without it the test is skipped locally, but under
-/// CI (the environment variable `CI` set) a missing checker is a failure, not a skip.
-fn checker_available(what: &str, available: bool, install: &str) -> bool {
-    if available {
-        return true;
-    }
-    assert!(
-        std::env::var_os("CI").is_none(),
-        "CI is set but {what} is missing: {install}"
-    );
-    eprintln!("skipped: {what} is not installed ({install})");
-    false
-}
-
 #[test]
 fn generate_glb_passes_the_khronos_validator_and_matches_the_bvh() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let node = Command::new("node")
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    let validator = root.join(".ci/node_modules/gltf-validator").is_dir();
-    if !checker_available(
-        "the Khronos glTF-Validator (node + .ci/node_modules/gltf-validator)",
-        node && validator,
-        "`npm ci --prefix .ci`, as .ci/run does",
-    ) {
-        return;
-    }
     let dir = tempfile::tempdir().unwrap();
     let (glb, bvh, schedule) = (
         dir.path().join("out.glb"),
@@ -281,18 +254,9 @@ fn generate_glb_passes_the_khronos_validator_and_matches_the_bvh() {
         );
     }
 
-    let report = Command::new("node")
-        .arg(root.join(".ci/validate-gltf.mjs"))
-        .arg(&glb)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&report.stdout);
-    let report: serde_json::Value = serde_json::from_str(&text).expect("the validator's report");
-    assert_eq!(report["issues"]["numErrors"], 0, "{text}");
-    eprintln!(
-        "glTF-Validator: {} errors, {} warnings, {} infos",
-        report["issues"]["numErrors"], report["issues"]["numWarnings"], report["issues"]["numInfos"]
-    );
+    if assert_gltf_valid(&glb).is_none() {
+        return;
+    }
 
     // The GLB holds the BVH's skeleton and motion, and the Schedule.
     let bytes = std::fs::read(&glb).unwrap();

@@ -64,6 +64,62 @@ pub fn stderr_last_line(output: &Output) -> String {
 }
 
 // ---------------------------------------------------------------------------------------------
+// External checkers
+
+/// Whether an external checker can run here. Without it a test is skipped locally (it prints
+/// `skipped: …`), but under CI (the environment variable `CI` set, as `.ci/run` does) a missing
+/// checker is a failure.
+pub fn checker_available(what: &str, available: bool, install: &str) -> bool {
+    if available {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI is set but {what} is missing: {install}"
+    );
+    eprintln!("skipped: {what} is not installed ({install})");
+    false
+}
+
+/// The Khronos glTF-Validator's report (JSON) on the file at `path`, after asserting that it
+/// found no errors; `None` when node or the validator is missing (see [`checker_available`]).
+pub fn assert_gltf_valid(path: &Path) -> Option<Value> {
+    let node = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let validator = repo(".ci/node_modules/gltf-validator").is_dir();
+    if !checker_available(
+        "the Khronos glTF-Validator (node + .ci/node_modules/gltf-validator)",
+        node && validator,
+        "`npm ci --prefix .ci`, as .ci/run does",
+    ) {
+        return None;
+    }
+    let output = Command::new("node")
+        .arg(repo(".ci/validate-gltf.mjs"))
+        .arg(path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&output.stdout);
+    let report: Value = serde_json::from_str(&text).unwrap_or_else(|e| {
+        panic!(
+            "the validator's report ({e}): {text}{}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    assert_eq!(report["issues"]["numErrors"], 0, "{text}");
+    eprintln!(
+        "glTF-Validator on {}: {} errors, {} warnings, {} infos",
+        path.display(),
+        report["issues"]["numErrors"],
+        report["issues"]["numWarnings"],
+        report["issues"]["numInfos"]
+    );
+    Some(report)
+}
+
+// ---------------------------------------------------------------------------------------------
 // The real engine
 
 /// The engine on the shipped database and model, as `generate` and `serve` load it by default.

@@ -1,24 +1,29 @@
 //! The HTTP service on the real engine (the shipped database and prior model), over a real socket:
-//! a recording of speech answers the same Schedule and the same BVH bytes as the engine and the
-//! command line give for it, and the engine's own refusals reach the client as their documented
-//! statuses. The rest of the HTTP contract is `http.rs`, on its controllable test engine.
+//! a recording of speech answers the same Schedule, BVH and GLB bytes as the engine gives for it
+//! (the BVH also as the command line), the GLB passes the Khronos validator, and the engine's own
+//! refusals reach the client as their documented statuses. The rest of the HTTP contract is `http.rs`, on its controllable test engine.
 
 use std::sync::Arc;
 
 use expressgesture::motion::bvh;
-use expressgesture::pipeline::{GenerateRequest, GestureService};
+use expressgesture::pipeline::{AnimationFormat, GenerateRequest, GestureService};
 use reqwest::StatusCode;
 use serde_json::Value;
 
-use crate::helpers::{error_code, example_wav, real_engine, run_cli, spawn_app};
+use crate::helpers::{
+    assert_gltf_valid, error_code, example_wav, real_engine, run_cli, spawn_app,
+};
 
 #[tokio::test]
-async fn a_real_recording_answers_the_engines_schedule_and_bvh() {
+async fn a_real_recording_answers_the_engines_schedule_bvh_and_glb() {
     let engine = Arc::new(real_engine());
     let wav = std::fs::read(example_wav()).unwrap();
-    let expected = engine
-        .generate(&wav, &GenerateRequest::default(), true)
-        .unwrap();
+    let generate = |format| {
+        engine
+            .generate(&wav, &GenerateRequest::default(), Some(format))
+            .unwrap()
+    };
+    let (expected, expected_glb) = (generate(AnimationFormat::Bvh), generate(AnimationFormat::Glb));
     let app = spawn_app(engine, |_| {}).await;
 
     let response = app.post_wav("", wav.clone()).await;
@@ -31,11 +36,21 @@ async fn a_real_recording_answers_the_engines_schedule_and_bvh() {
     assert!(gestures.len() >= 2, "{} gestures", gestures.len());
     assert!(gestures.iter().all(|g| g["match"]["gesture_id"].is_u64()));
 
+    // The GLB: the engine's bytes, and the Khronos validator finds no error in them.
+    let response = app.post_wav("?format=glb", wav.clone()).await;
+    assert_eq!(response.status(), StatusCode::OK);
+    assert_eq!(response.headers()["content-type"], "model/gltf-binary");
+    let glb = response.bytes().await.unwrap();
+    assert_eq!(Some(&glb[..]), expected_glb.animation.as_deref());
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("answer.glb"), &glb).unwrap();
+    assert_gltf_valid(&dir.path().join("answer.glb"));
+
     let response = app.post_wav("?format=bvh", wav).await;
     assert_eq!(response.status(), StatusCode::OK);
     assert_eq!(response.headers()["content-type"], "application/x-bvh");
     let text = response.text().await.unwrap();
-    assert_eq!(Some(&text), expected.bvh.as_ref());
+    assert_eq!(Some(text.as_bytes()), expected.animation.as_deref());
     let motion = bvh::parse(text.as_bytes()).expect("the answer is a BVH file");
     let fps = schedule["fps"].as_f64().unwrap();
     let duration_s = schedule["audio"]["duration_s"].as_f64().unwrap();

@@ -15,3 +15,4 @@ mod pipeline;
 mod pitch_praat;
 mod segment_uci;
 mod timing_peaks;
+mod unity_client;

@@ -249,3 +249,19 @@ fn an_elbow_turned_about_the_shoulder_wrist_axis_has_that_swivel() {
         assert!((sw - phi).abs() < 1e-9, "{phi} -> {sw}");
     }
 }
+
+#[test]
+fn the_standard_rig_as_glb_passes_the_khronos_validator() {
+    use expressgesture::motion::{BodySpace, Unit, UpAxis, glb, rig};
+    let motion = rig::t_pose(1.0 / 30.0);
+    let space = BodySpace {
+        unit: Unit::Cm,
+        unit_detected: false,
+        up: UpAxis::Y,
+    };
+    let bytes = glb::write(&motion, &space, &serde_json::json!({"rig": "standard"})).unwrap();
+    // Kept in cargo's scratch folder for the Blender check (tools/blender_gltf_check.py).
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("standard_rig_t_pose.glb");
+    std::fs::write(&path, &bytes).unwrap();
+    crate::helpers::assert_gltf_valid(&path);
+}

@@ -4,8 +4,9 @@
 //! labels, parameter lists, and a WAV-encoder round trip. Skipped without mono locally; under CI
 //! (the environment variable `CI` set) a missing mono is a failure.
 
-use std::path::Path;
 use std::process::Command;
+
+use crate::helpers::{checker_available, fixture, repo};
 
 fn runs(program: &str, arg: &str) -> bool {
     Command::new(program)
@@ -16,16 +17,14 @@ fn runs(program: &str, arg: &str) -> bool {
 
 #[test]
 fn the_csharp_data_classes_read_the_golden_schedule_as_jsonutility_would() {
-    if !(runs("mcs", "--version") && runs("mono", "--version")) {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but mono is missing: apt-get install mono-mcs mono-runtime, as .ci/run does"
-        );
-        eprintln!("skipped: mono (mcs + mono) is not installed");
+    if !checker_available(
+        "mono (mcs + mono)",
+        runs("mcs", "--version") && runs("mono", "--version"),
+        "apt-get install mono-mcs mono-runtime, as .ci/run does",
+    ) {
         return;
     }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let client = root.join("clients/unity");
+    let client = repo("clients/unity");
     let dir = tempfile::tempdir().unwrap();
     let exe = dir.path().join("ScheduleTests.exe");
     let compiled = Command::new("mcs")
@@ -45,7 +44,7 @@ fn the_csharp_data_classes_read_the_golden_schedule_as_jsonutility_would() {
     );
     // Schema 2 (SCHEDULE_V2): derived from the pipeline's golden Schedule, see
     // tests/fixtures/README-clients.md.
-    let golden = root.join("tests/fixtures/pipeline/lj001-0001.schedule.v2.json");
+    let golden = fixture("pipeline", "lj001-0001.schedule.v2.json");
     let ran = Command::new("mono").arg(&exe).arg(&golden).output().unwrap();
     assert!(
         ran.status.success(),
