@@ -166,9 +166,9 @@ pub fn write(
     });
     doc.root.scene = Some(scene);
     doc.root.asset.generator = Some(concat!("ExpressGesture ", env!("CARGO_PKG_VERSION")).into());
-    doc.root.asset.extras = Some(json::extras::RawValue::from_string(
-        serde_json::to_string(extras)?,
-    )?);
+    doc.root.asset.extras = Some(json::extras::RawValue::from_string(serde_json::to_string(
+        extras,
+    )?)?);
     doc.finish()
 }
 
@@ -298,7 +298,10 @@ fn capsule(mesh: &mut MeshData, start: DVec3, end: DVec3, r0: f64, r1: f64, join
         for s in 0..CAPSULE_SIDES {
             let angle = std::f64::consts::TAU * s as f64 / CAPSULE_SIDES as f64;
             let radial = u * angle.cos() + v * angle.sin();
-            push(centre + radial * radius, radial * radial_part + axis * axial);
+            push(
+                centre + radial * radius,
+                radial * radial_part + axis * axial,
+            );
         }
     }
     push(end + axis * r1, axis);
@@ -313,7 +316,12 @@ fn capsule(mesh: &mut MeshData, start: DVec3, end: DVec3, r0: f64, r1: f64, join
     }
     for r in 0..rings.len() - 1 {
         for s in 0..sides {
-            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s + 1), ring(r + 1, s));
+            let (a, b, c, d) = (
+                ring(r, s),
+                ring(r, s + 1),
+                ring(r + 1, s + 1),
+                ring(r + 1, s),
+            );
             mesh.indices.extend_from_slice(&[a, b, c, a, c, d]);
         }
     }
@@ -607,8 +615,7 @@ impl Document {
             json: Cow::Owned(json),
             bin: Some(Cow::Owned(self.bin)),
         };
-        glb.to_vec()
-            .map_err(|e| GlbError::Container(e.to_string()))
+        glb.to_vec().map_err(|e| GlbError::Container(e.to_string()))
     }
 }
 
@@ -684,7 +691,14 @@ mod tests {
         let names: Vec<&str> = doc.nodes().filter_map(|n| n.name()).collect();
         assert_eq!(
             names,
-            ["Hips", "Spine", "LeftArm", "LeftForeArm", "LeftForeArm_End", "mannequin"]
+            [
+                "Hips",
+                "Spine",
+                "LeftArm",
+                "LeftForeArm",
+                "LeftForeArm_End",
+                "mannequin"
+            ]
         );
         let skin = doc.skins().next().unwrap();
         assert_eq!(skin.joints().count(), 4);
@@ -718,7 +732,10 @@ mod tests {
             for (node, joint) in [0usize, 1, 2, 3].into_iter().zip([0usize, 1, 2, 3]) {
                 let got = global[node].w_axis.truncate();
                 let want = glam::Vec3::from_array(expected[joint].map(|v| (v * 0.01) as f32));
-                assert!(got.distance(want) < 1e-5, "frame {key} joint {joint}: {got} vs {want}");
+                assert!(
+                    got.distance(want) < 1e-5,
+                    "frame {key} joint {joint}: {got} vs {want}"
+                );
             }
         }
     }
@@ -740,7 +757,10 @@ mod tests {
         let lift = Mat4::from_translation(glam::Vec3::new(0.0, 0.95, 0.0));
         for (j, inverse) in ibm.iter().enumerate() {
             let product = lift.inverse() * bind[j] * *inverse;
-            assert!(product.abs_diff_eq(Mat4::IDENTITY, 1e-5), "joint {j}: {product}");
+            assert!(
+                product.abs_diff_eq(Mat4::IDENTITY, 1e-5),
+                "joint {j}: {product}"
+            );
         }
         let mesh_node = doc.nodes().find(|n| n.mesh().is_some()).unwrap();
         assert!(mesh_node.skin().is_some());

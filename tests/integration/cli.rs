@@ -242,7 +242,12 @@ fn generate_glb_passes_the_khronos_validator_and_matches_the_bvh() {
     );
     let wav = example_wav();
     for (out, with_schedule) in [(&glb, true), (&bvh, false)] {
-        let mut args = vec!["generate", wav.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        let mut args = vec![
+            "generate",
+            wav.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
         if with_schedule {
             args.extend(["--schedule", schedule.to_str().unwrap()]);
         }

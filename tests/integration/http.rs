@@ -411,7 +411,10 @@ async fn glb_is_served_for_format_glb_and_for_accept_model_gltf_binary() {
             .body(wav.clone())
             .send()
     };
-    for (query, accept) in [("?format=glb", "application/json"), ("", "model/gltf-binary")] {
+    for (query, accept) in [
+        ("?format=glb", "application/json"),
+        ("", "model/gltf-binary"),
+    ] {
         let glb = post(query, accept).await.unwrap();
         assert_eq!(glb.status(), StatusCode::OK, "{query} {accept}");
         assert_eq!(glb.headers()["content-type"], "model/gltf-binary");
@@ -419,7 +422,10 @@ async fn glb_is_served_for_format_glb_and_for_accept_model_gltf_binary() {
         let doc = gltf::Gltf::from_slice(&bytes).expect("a GLB file");
         let extras = doc.document.as_json().asset.extras.as_ref().unwrap();
         let schedule: Value = serde_json::from_str(extras.get()).unwrap();
-        assert!(schedule["gestures"].is_array(), "the Schedule in asset.extras");
+        assert!(
+            schedule["gestures"].is_array(),
+            "the Schedule in asset.extras"
+        );
         assert_eq!(doc.animations().count(), 1);
     }
     // The database's strokes stay BVH/JSON: `glb` is not a format of that route.

@@ -10,9 +10,7 @@ use expressgesture::pipeline::{AnimationFormat, GenerateRequest, GestureService}
 use reqwest::StatusCode;
 use serde_json::Value;
 
-use crate::helpers::{
-    assert_gltf_valid, error_code, example_wav, real_engine, run_cli, spawn_app,
-};
+use crate::helpers::{assert_gltf_valid, error_code, example_wav, real_engine, run_cli, spawn_app};
 
 #[tokio::test]
 async fn a_real_recording_answers_the_engines_schedule_bvh_and_glb() {
@@ -23,7 +21,10 @@ async fn a_real_recording_answers_the_engines_schedule_bvh_and_glb() {
             .generate(&wav, &GenerateRequest::default(), Some(format))
             .unwrap()
     };
-    let (expected, expected_glb) = (generate(AnimationFormat::Bvh), generate(AnimationFormat::Glb));
+    let (expected, expected_glb) = (
+        generate(AnimationFormat::Bvh),
+        generate(AnimationFormat::Glb),
+    );
     let app = spawn_app(engine, |_| {}).await;
 
     let response = app.post_wav("", wav.clone()).await;

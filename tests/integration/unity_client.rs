@@ -45,7 +45,11 @@ fn the_csharp_data_classes_read_the_golden_schedule_as_jsonutility_would() {
     // Schema 2 (SCHEDULE_V2): derived from the pipeline's golden Schedule, see
     // tests/fixtures/README-clients.md.
     let golden = fixture("pipeline", "lj001-0001.schedule.v2.json");
-    let ran = Command::new("mono").arg(&exe).arg(&golden).output().unwrap();
+    let ran = Command::new("mono")
+        .arg(&exe)
+        .arg(&golden)
+        .output()
+        .unwrap();
     assert!(
         ran.status.success(),
         "{}{}",
