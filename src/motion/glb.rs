@@ -229,7 +229,7 @@ struct MeshData {
     indices: Vec<u32>,
 }
 
-/// One capsule per bone, sized from the body's height H so that any skeleton looks like a body:
+/// One capsule per bone, sized from the body's size H so that any skeleton looks like a body:
 /// the torso (bones of joints with at least half the skeleton below them, pelvis included) is
 /// 0.055 H thick, a limb bone 0.16 of its length (at most 0.035 H), and a long last bone (the
 /// head, to its end site) 0.4 of its length.
@@ -244,13 +244,14 @@ fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData 
         }
     }
     let joint_count = skeleton.joint_count();
-    let (lo, hi) = bind_m
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(p.y), hi.max(p.y))
-        });
-    // A skeleton without height (a chain lying flat) gets an adult's.
-    let height_m = if hi - lo > 0.1 { hi - lo } else { 1.75 };
+    // The body's size: the largest extent of the bind pose (its height on a standing rig; a
+    // skeleton whose bind pose lies folded, or a tiny one, gets an adult's).
+    let (lo, hi) = bind_m.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let extent_m = (hi - lo).max_element();
+    let height_m = if extent_m > 0.5 { extent_m } else { 1.75 };
     let mut mesh = MeshData::default();
     for (c, child) in skeleton.joints().iter().enumerate() {
         let Some(p) = child.parent else { continue };
@@ -264,7 +265,7 @@ fn mannequin(motion: &Motion, bind_m: &[DVec3], skin_index: &[u16]) -> MeshData 
         } else if child.end_site && length > 0.1 * height_m {
             0.4 * length
         } else {
-            (0.16 * length).clamp(0.006, 0.035 * height_m)
+            (0.16 * length).min(0.035 * height_m).max(0.006)
         };
         capsule(&mut mesh, start, end, radius, 0.8 * radius, skin_index[p]);
     }
