@@ -794,6 +794,17 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_or_folded_skeleton_still_gets_a_mannequin() {
+        // In millimetres the arm is 7 cm across: sized as an adult's body, not refused.
+        let space = BodySpace {
+            unit: Unit::Mm,
+            ..centimetres()
+        };
+        let (doc, _) = written(&arm(), &space);
+        assert_eq!(doc.meshes().count(), 1);
+    }
+
+    #[test]
     fn z_up_files_become_y_up() {
         let z_up = ARM
             .replace("OFFSET 0 20 0", "OFFSET 0 0 20")
