@@ -294,7 +294,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     );
     let clip = clip?;
     let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
-        PipelineError::Internal(message) => Failure::Internal(anyhow::anyhow!(message)),
+        internal @ PipelineError::Internal { .. } => Failure::internal(internal),
         other => Failure::input(other),
     })?;
     for warning in &schedule.warnings {

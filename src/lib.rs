@@ -10,6 +10,9 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+// Shared: `sha256:` content ids (database, model, sources).
+pub mod digest;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 

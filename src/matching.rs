@@ -26,14 +26,12 @@
 
 use std::ops::Range;
 
+use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// The five expressive parameters, in the order of every per-parameter array.
-pub const PARAMETERS: [&str; 5] = ["velocity", "acceleration", "size", "swivel", "hand_opening"];
-
-/// The paper's weights, in [`PARAMETERS`] order.
-pub const WEIGHTS: [f64; 5] = [0.6, 0.8, 1.1, 1.3, 1.0];
+use crate::params::WEIGHTS;
+use crate::timing::{self, GestureSlot, Interval};
 
 /// How many candidates enter the transition choice.
 pub const CANDIDATES: usize = 10;
@@ -58,7 +56,7 @@ pub enum MatchMode {
 /// The columns of the gesture table that matching reads; every slice has one entry per stroke.
 #[derive(Debug, Clone, Copy)]
 pub struct StrokeColumns<'a> {
-    /// Normalised parameter values in [0, 1], NaN where unknown, in [`PARAMETERS`] order.
+    /// Normalised parameter values in [0, 1], NaN where unknown, in [`PARAMETERS`](crate::params::PARAMETERS) order.
     pub normalized: [&'a [f32]; 5],
     /// Stroke durations in seconds.
     pub duration_s: &'a [f32],
@@ -81,7 +79,7 @@ impl StrokeColumns<'_> {
 /// One slot's search.
 #[derive(Debug, Clone, Copy)]
 pub struct Query<'a> {
-    /// Target normalised parameters (after scaling), in [`PARAMETERS`] order.
+    /// Target normalised parameters (after scaling), in [`PARAMETERS`](crate::params::PARAMETERS) order.
     pub target: [f64; 5],
     /// Longest stroke that fits the slot (L_max), in seconds.
     pub max_duration_s: f64,
@@ -106,7 +104,7 @@ pub struct Candidate {
     pub used: bool,
 }
 
-/// The weights × 10, in [`PARAMETERS`] order: rank-mode scores are compared as exact integers
+/// The weights × 10, in [`PARAMETERS`](crate::params::PARAMETERS) order: rank-mode scores are compared as exact integers
 /// (`Σ_known w10_p · rank_p` over `Σ_known w10_p`, cross-multiplied), so mathematically equal
 /// scores are equal and order by row.
 const WEIGHTS_X10: [u32; 5] = [6, 8, 11, 13, 10];
@@ -769,6 +767,159 @@ fn insert_bounded<T: Copy + PartialEq>(
     true
 }
 
+/// Time a first preparation may take at most when computing its transition speed, s.
+const FIRST_PREPARATION_S: f64 = 1.0;
+
+/// What the per-slot planning reads of the table, beyond the search columns.
+#[derive(Debug, Clone, Copy)]
+pub struct Table<'a> {
+    /// The search columns.
+    pub columns: StrokeColumns<'a>,
+    /// Rank mode's index over `columns`.
+    pub rank_index: &'a RankIndex,
+    /// Each stroke's wrists (left, right) at its first and at its last frame, body frame, m.
+    pub wrists_m: &'a [[[[f64; 3]; 2]; 2]],
+    /// The wrists in the rest pose, where the first preparation starts.
+    pub rest_wrists_m: [[f64; 3]; 2],
+    /// The fastest feasible transition, m/s (the table's v_max).
+    pub v_max_m_s: f64,
+}
+
+/// A request's matching settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanSettings {
+    /// Rank or distance scores.
+    pub mode: MatchMode,
+    /// Only strokes of this speaker, when set.
+    pub speaker: Option<u32>,
+    /// Multipliers of the predictions before search, in [`PARAMETERS`](crate::params::PARAMETERS) order.
+    pub scale: [f64; 5],
+    /// Never reuse a stroke within the request.
+    pub no_repeat: bool,
+    /// Seed of the alternative takes; the deterministic best choice when unset.
+    pub seed: Option<u64>,
+}
+
+/// A slot's chosen stroke, placed on the audio's time base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannedStroke {
+    /// Index of the slot.
+    pub slot: usize,
+    /// Row of the stroke in the table.
+    pub gesture: u32,
+    /// Its score, lower is better.
+    pub score: f64,
+    /// How many candidates entered the transition choice.
+    pub candidates_considered: usize,
+    /// The normalised values searched for (after scaling).
+    pub target: [f64; 5],
+    /// Where the stroke sits: 55 % of it before the slot's peak.
+    pub stroke: Interval,
+}
+
+/// A slot no stroke fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DroppedSlot {
+    /// Index of the slot.
+    pub slot: usize,
+    /// Its pitch peak, s.
+    pub pitch_peak_s: f64,
+    /// The longest stroke there was room for (L_max), s.
+    pub max_duration_s: f64,
+}
+
+/// The strokes of a request, in slot order, and the slots left without one.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Plan {
+    /// One per slot that got a stroke, in time order.
+    pub strokes: Vec<PlannedStroke>,
+    /// The slots no stroke fits, in time order.
+    pub dropped: Vec<DroppedSlot>,
+}
+
+/// Plans every slot in time order: its room (which depends on where the previous stroke ended),
+/// the search, each candidate's transition need and the choice (`docs/architecture.md` §1
+/// "Matching"). `predictions[k]` belongs to `slots[k]`.
+pub fn plan(
+    table: &Table<'_>,
+    slots: &[GestureSlot],
+    predictions: &[[f64; 5]],
+    audio_duration_s: f64,
+    settings: &PlanSettings,
+) -> Plan {
+    let duration_s = |g: u32| f64::from(table.columns.duration_s[g as usize]);
+    let mut matcher = Matcher::new(table.columns.len());
+    let mut used = vec![false; table.columns.len()];
+    let mut candidates = Vec::with_capacity(CANDIDATES);
+    let mut needs = Vec::with_capacity(CANDIDATES);
+    let mut plan = Plan {
+        strokes: Vec::with_capacity(slots.len()),
+        dropped: Vec::new(),
+    };
+    for (k, (slot, prediction)) in slots.iter().zip(predictions).enumerate() {
+        let previous = plan.strokes.last();
+        let room = timing::stroke_room(
+            slot.pitch_peak_s,
+            previous.map(|c| c.stroke.end_s),
+            slot.next_peak_s,
+            audio_duration_s,
+        );
+        let max_duration_s = timing::max_stroke_s(slot.window_length_s, slot.pitch_peak_s, room);
+        let target: [f64; 5] =
+            std::array::from_fn(|p| (prediction[p] * settings.scale[p]).clamp(0.0, 1.0));
+        let query = Query {
+            target,
+            max_duration_s,
+            speaker: settings.speaker,
+            used: &used,
+            no_repeat: settings.no_repeat,
+            mode: settings.mode,
+        };
+        matcher.candidates(&table.columns, table.rank_index, &query, &mut candidates);
+        let from = previous.map_or(table.rest_wrists_m, |c| {
+            table.wrists_m[c.gesture as usize][1]
+        });
+        needs.clear();
+        needs.extend(candidates.iter().map(|c| {
+            let stroke = timing::place_stroke(slot.pitch_peak_s, duration_s(c.gesture));
+            let available = match previous {
+                Some(p) => stroke.start_s - p.stroke.end_s,
+                None => stroke.start_s.min(FIRST_PREPARATION_S),
+            };
+            TransitionNeed {
+                speed_m_s: transition_speed(
+                    &from,
+                    &table.wrists_m[c.gesture as usize][0],
+                    available,
+                ),
+            }
+        }));
+        // Each slot draws with its own seed, so a take does not depend on the slots before it.
+        let seed = settings
+            .seed
+            .map(|s| s ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let Some(choice) = choose(&needs, table.v_max_m_s, seed) else {
+            plan.dropped.push(DroppedSlot {
+                slot: k,
+                pitch_peak_s: slot.pitch_peak_s,
+                max_duration_s,
+            });
+            continue;
+        };
+        let candidate = candidates[choice.index];
+        used[candidate.gesture as usize] = true;
+        plan.strokes.push(PlannedStroke {
+            slot: k,
+            gesture: candidate.gesture,
+            score: candidate.score,
+            candidates_considered: candidates.len(),
+            target,
+            stroke: timing::place_stroke(slot.pitch_peak_s, duration_s(candidate.gesture)),
+        });
+    }
+    plan
+}
+
 /// What the transition choice needs to know about one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TransitionNeed {
@@ -776,13 +927,16 @@ pub struct TransitionNeed {
     pub speed_m_s: f64,
 }
 
+/// The larger of the two wrists' (left, right) distances between two poses, m.
+pub fn farthest_wrist_m(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2]) -> f64 {
+    let distance = |a: [f64; 3], b: [f64; 3]| DVec3::from(a).distance(DVec3::from(b));
+    distance(a[0], b[0]).max(distance(a[1], b[1]))
+}
+
 /// The wrist speed needed to get from the previous pose to a candidate's start: the faster of the
 /// two wrists over `available_s` (body frame, metres).
 pub fn transition_speed(from: &[[f64; 3]; 2], to: &[[f64; 3]; 2], available_s: f64) -> f64 {
-    let distance = |a: &[f64; 3], b: &[f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
-    let farthest = distance(&from[0], &to[0]).max(distance(&from[1], &to[1]));
+    let farthest = farthest_wrist_m(from, to);
     if farthest == 0.0 {
         0.0
     } else if available_s > 0.0 {

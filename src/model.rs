@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::matching::PARAMETERS;
+use crate::params::PARAMETERS;
 
 /// The schema string every model file carries.
 pub const SCHEMA: &str = "expressgesture.model/1";

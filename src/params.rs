@@ -18,12 +18,20 @@
 //!
 //! Unknown parameters are NaN.
 
+use glam::DVec3;
+
+use crate::motion::Hand;
 use crate::motion::body::{ArmTrack, BodyTrack};
-use crate::motion::rotation::{Vec3, cross, dot, norm, sub};
-use crate::segment::Hand;
 
 /// The number of expressive parameters.
 pub const PARAMETER_COUNT: usize = 5;
+
+/// The five expressive parameters' names, in the order of every per-parameter array.
+pub const PARAMETERS: [&str; PARAMETER_COUNT] =
+    ["velocity", "acceleration", "size", "swivel", "hand_opening"];
+
+/// The paper's matching weights, in [`PARAMETERS`] order.
+pub const WEIGHTS: [f64; PARAMETER_COUNT] = [0.6, 0.8, 1.1, 1.3, 1.0];
 
 /// One expressive parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -53,13 +61,7 @@ impl Parameter {
 
     /// The parameter's name in files and JSON.
     pub fn name(self) -> &'static str {
-        match self {
-            Parameter::Velocity => "velocity",
-            Parameter::Acceleration => "acceleration",
-            Parameter::Size => "size",
-            Parameter::Swivel => "swivel",
-            Parameter::HandOpening => "hand_opening",
-        }
+        PARAMETERS[self.index()]
     }
 
     /// Position in [`Parameter::ALL`] and in every table column of parameters.
@@ -100,20 +102,17 @@ impl StrokeParams {
 }
 
 /// Path length of `wrist` over frames `f0..=f1`.
-pub fn path_length(wrist: &[Vec3], f0: usize, f1: usize) -> f64 {
-    wrist[f0..=f1]
-        .windows(2)
-        .map(|w| norm(&sub(&w[1], &w[0])))
-        .sum()
+pub fn path_length(wrist: &[DVec3], f0: usize, f1: usize) -> f64 {
+    wrist[f0..=f1].windows(2).map(|w| w[1].distance(w[0])).sum()
 }
 
 /// Speed sample i of `wrist`: |p_{i+1} − p_i| / dt.
-fn speed(wrist: &[Vec3], i: usize, dt: f64) -> f64 {
-    norm(&sub(&wrist[i + 1], &wrist[i])) / dt
+fn speed(wrist: &[DVec3], i: usize, dt: f64) -> f64 {
+    wrist[i + 1].distance(wrist[i]) / dt
 }
 
 /// Index (relative to `f0`) and value of the first major speed peak over `f0..=f1`.
-pub fn first_major_peak(wrist: &[Vec3], f0: usize, f1: usize, dt: f64) -> (usize, f64) {
+pub fn first_major_peak(wrist: &[DVec3], f0: usize, f1: usize, dt: f64) -> (usize, f64) {
     let n = f1 - f0;
     let v = |k: usize| speed(wrist, f0 + k, dt);
     let vmax = (0..n).map(v).fold(0.0, f64::max);
@@ -136,7 +135,7 @@ pub fn first_major_peak(wrist: &[Vec3], f0: usize, f1: usize, dt: f64) -> (usize
 }
 
 /// Mean acceleration from the first speed sample to the first major peak.
-pub fn acceleration(wrist: &[Vec3], f0: usize, f1: usize, dt: f64) -> f64 {
+pub fn acceleration(wrist: &[DVec3], f0: usize, f1: usize, dt: f64) -> f64 {
     let (k, vpeak) = first_major_peak(wrist, f0, f1, dt);
     if vpeak.is_nan() {
         return f64::NAN;
@@ -148,36 +147,30 @@ pub fn acceleration(wrist: &[Vec3], f0: usize, f1: usize, dt: f64) -> f64 {
 }
 
 /// The swivel angle of one frame in degrees, or `None` when the frame is skipped.
-pub fn swivel_angle(s: &Vec3, e: &Vec3, w: &Vec3) -> Option<f64> {
-    let sw = sub(w, s);
-    let len = norm(&sw);
+pub fn swivel_angle(s: DVec3, e: DVec3, w: DVec3) -> Option<f64> {
+    let sw = w - s;
+    let len = sw.length();
     if len < 1e-9 {
         return None;
     }
-    let a = [sw[0] / len, sw[1] / len, sw[2] / len];
-    let se = sub(e, s);
-    let k = dot(&se, &a);
-    let ev = [se[0] - k * a[0], se[1] - k * a[1], se[2] - k * a[2]];
-    if norm(&ev) < 1e-3 {
+    let a = sw / len;
+    let se = e - s;
+    let ev = se - se.dot(a) * a;
+    if ev.length() < 1e-3 {
         return None;
     }
-    let down = [0.0, -1.0, 0.0];
-    let kd = dot(&down, &a);
-    let dv = [
-        down[0] - kd * a[0],
-        down[1] - kd * a[1],
-        down[2] - kd * a[2],
-    ];
-    if norm(&dv) < 1e-9 {
+    let down = DVec3::NEG_Y;
+    let dv = down - down.dot(a) * a;
+    if dv.length() < 1e-9 {
         return None;
     }
-    Some(norm(&cross(&ev, &dv)).atan2(dot(&ev, &dv)).to_degrees())
+    Some(ev.cross(dv).length().atan2(ev.dot(dv)).to_degrees())
 }
 
 /// Mean swivel angle over frames `f0..=f1`; NaN when every frame is skipped.
 pub fn swivel(arm: &ArmTrack, f0: usize, f1: usize) -> f64 {
     let (sum, n) = (f0..=f1)
-        .filter_map(|f| swivel_angle(&arm.shoulder[f], &arm.elbow[f], &arm.wrist[f]))
+        .filter_map(|f| swivel_angle(arm.shoulder[f], arm.elbow[f], arm.wrist[f]))
         .fold((0.0, 0usize), |(s, n), a| (s + a, n + 1));
     if n == 0 { f64::NAN } else { sum / n as f64 }
 }
@@ -194,7 +187,7 @@ pub fn hand_opening(arm: &ArmTrack, f0: usize, f1: usize) -> f64 {
             let w = arm.wrist[f];
             arm.tips[f * t..(f + 1) * t]
                 .iter()
-                .map(|p| norm(&sub(p, &w)))
+                .map(|p| p.distance(w))
                 .sum::<f64>()
                 / t as f64
         })
@@ -286,7 +279,7 @@ impl ParameterValues {
             self.swivel.is_some(),
             self.hand_opening.is_some(),
         ];
-        crate::matching::PARAMETERS
+        PARAMETERS
             .iter()
             .zip(present)
             .filter(|(_, p)| *p)
@@ -306,11 +299,11 @@ impl ParameterValues {
 mod tests {
     use super::*;
 
-    fn arm(frames: usize, wrist: impl Fn(usize) -> Vec3) -> ArmTrack {
+    fn arm(frames: usize, wrist: impl Fn(usize) -> [f64; 3]) -> ArmTrack {
         ArmTrack {
-            shoulder: vec![[0.2, 0.5, 0.0]; frames],
-            elbow: vec![[0.2, 0.2, 0.0]; frames],
-            wrist: (0..frames).map(wrist).collect(),
+            shoulder: vec![DVec3::new(0.2, 0.5, 0.0); frames],
+            elbow: vec![DVec3::new(0.2, 0.2, 0.0); frames],
+            wrist: (0..frames).map(|f| DVec3::from(wrist(f))).collect(),
             tips: Vec::new(),
             tip_count: 0,
             rest_tip_distance_m: f64::NAN,
@@ -369,6 +362,7 @@ mod tests {
             let last = *w.last().unwrap();
             w.push([last[0] + s, 0.0, 0.0]);
         }
+        let w: Vec<DVec3> = w.into_iter().map(DVec3::from).collect();
         assert_eq!(first_major_peak(&w, 0, 5, 1.0), (3, 10.0));
         assert!((acceleration(&w, 0, 5, 1.0) - 3.0).abs() < 1e-12);
     }
@@ -386,12 +380,12 @@ mod tests {
     fn an_elbow_at_a_known_swivel() {
         // Arm pointing forward (+Z) from the shoulder; the elbow sits off the axis at angle θ from
         // straight down, rotating about the arm axis towards +X.
-        let s = [0.0, 0.0, 0.0];
-        let w = [0.0, 0.0, 0.5];
+        let s = DVec3::ZERO;
+        let w = DVec3::new(0.0, 0.0, 0.5);
         for deg in [0.0_f64, 30.0, 90.0, 135.0, 180.0] {
             let th = deg.to_radians();
-            let e = [0.1 * th.sin(), -0.1 * th.cos(), 0.25];
-            let a = swivel_angle(&s, &e, &w).unwrap();
+            let e = DVec3::new(0.1 * th.sin(), -0.1 * th.cos(), 0.25);
+            let a = swivel_angle(s, e, w).unwrap();
             assert!((a - deg).abs() < 1e-9, "{deg} -> {a}");
         }
     }
@@ -399,12 +393,16 @@ mod tests {
     #[test]
     fn a_straight_arm_is_skipped_and_an_all_straight_stroke_is_unknown() {
         assert_eq!(
-            swivel_angle(&[0.0; 3], &[0.0, 0.0, 0.25], &[0.0, 0.0, 0.5]),
+            swivel_angle(
+                DVec3::ZERO,
+                DVec3::new(0.0, 0.0, 0.25),
+                DVec3::new(0.0, 0.0, 0.5)
+            ),
             None
         );
         let mut a = arm(3, |_| [0.0, 0.0, 0.5]);
-        a.shoulder = vec![[0.0; 3]; 3];
-        a.elbow = vec![[0.0, 0.0, 0.25]; 3];
+        a.shoulder = vec![DVec3::ZERO; 3];
+        a.elbow = vec![DVec3::new(0.0, 0.0, 0.25); 3];
         assert!(swivel(&a, 0, 2).is_nan());
     }
 
@@ -413,7 +411,7 @@ mod tests {
         let mut a = arm(3, |_| [0.0; 3]);
         a.tip_count = 2;
         a.rest_tip_distance_m = 0.1;
-        a.tips = [[0.15, 0.0, 0.0], [0.0, 0.15, 0.0]].repeat(3);
+        a.tips = [DVec3::new(0.15, 0.0, 0.0), DVec3::new(0.0, 0.15, 0.0)].repeat(3);
         assert!((hand_opening(&a, 0, 2) - 1.5).abs() < 1e-12);
     }
 

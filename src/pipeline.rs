@@ -5,25 +5,24 @@
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
-use std::fmt::Write as _;
 use std::path::Path;
 
-use glam::DQuat;
+use tracing::info_span;
 
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
 use crate::db::{DbError, GestureDb};
+use crate::digest::sha256_id;
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
-use crate::matching::{self, MatchMode, Matcher, Query, RankIndex, StrokeColumns, TransitionNeed};
+use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
-use crate::motion::{Motion, bvh, rotation};
+use crate::motion::{Motion, bvh};
 use crate::params::Parameter;
 use crate::pitch::{PitchSettings, PitchTracker};
 use crate::schedule::{
-    self, AudioInfo, DatabaseInfo, Match, ModelInfo, ParameterValues, Preparation, Schedule,
-    ScheduledGesture, Settings, Warning,
+    self, AudioInfo, DatabaseInfo, Header, ModelInfo, ParameterValues, Schedule, Settings, Warning,
 };
-use crate::synth::{self, Rig, StrokeTiming, Sway};
-use crate::timing::{self, Interval, PeakSettings};
+use crate::synth::{Animator, SynthError};
+use crate::timing::{self, GestureSlot, Interval, PeakSettings};
 
 /// The tuning settings of one request (`docs/architecture.md` §3), with the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,6 +87,17 @@ impl GenerateRequest {
         }
     }
 
+    /// The matching settings, with the speaker resolved to its id.
+    pub fn plan_settings(&self, speaker: Option<u32>) -> PlanSettings {
+        PlanSettings {
+            mode: self.match_mode,
+            speaker,
+            scale: self.scale,
+            no_repeat: self.no_repeat,
+            seed: self.seed,
+        }
+    }
+
     /// Checks every setting against its range.
     ///
     /// # Errors
@@ -146,9 +156,33 @@ pub enum PipelineError {
         /// The speakers there are, comma-separated.
         known: String,
     },
-    /// A failure inside the engine (never the request's fault).
-    #[error("internal error: {0}")]
-    Internal(String),
+    /// A failure inside the engine (never the request's fault); the cause is kept for the log.
+    #[error("internal error: {context}")]
+    Internal {
+        /// What the engine was doing.
+        context: &'static str,
+        /// Why it failed.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
+impl PipelineError {
+    /// Wraps an engine failure with what the engine was doing, keeping it as the source.
+    pub fn internal<E: std::error::Error + Send + Sync + 'static>(
+        context: &'static str,
+    ) -> impl FnOnce(E) -> Self {
+        move |source| Self::Internal {
+            context,
+            source: Box::new(source),
+        }
+    }
+}
+
+impl From<SynthError> for PipelineError {
+    fn from(e: SynthError) -> Self {
+        Self::internal("synthesis")(e)
+    }
 }
 
 /// What a request produced.
@@ -223,24 +257,24 @@ pub enum LoadError {
 /// stage planned once. Shared read-only between requests.
 pub struct Engine<D: AsRef<[u8]>> {
     db: GestureDb<D>,
-    db_id: String,
     model: Model,
-    model_id: String,
     extractor: Extractor,
     tracker: PitchTracker,
-    rig: Rig,
+    animator: Animator,
     /// The table's parameters on the rank grid, computed once.
     rank_index: RankIndex,
-    /// Rotation channel axes of every node (empty for end sites and channel-less joints).
-    rotation_axes: Vec<Vec<usize>>,
-    known: [bool; 5],
+    /// Each stroke's wrists at its first and last frame, widened once.
+    wrists_m: Vec<[[[f64; 3]; 2]; 2]>,
+    /// What every Schedule says about the database and the model.
+    database_info: DatabaseInfo,
+    model_info: ModelInfo,
 }
 
 impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Engine")
-            .field("db_id", &self.db_id)
-            .field("model_id", &self.model_id)
+            .field("db_id", &self.database_info.id)
+            .field("model_id", &self.model_info.id)
             .finish_non_exhaustive()
     }
 }
@@ -313,7 +347,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             path: String::new(),
             message,
         };
-        let (rig, rotation_axes) = rig_of(db.meta()).map_err(unanimatable)?;
+        let animator = Animator::new(db.meta()).map_err(unanimatable)?;
         // A table stored without motion (as the benchmarks build) can be searched, not animated.
         for id in 0..db.len() {
             let frames = db
@@ -326,20 +360,34 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 )));
             }
         }
-        let known = std::array::from_fn(|p| db.meta().parameters.get(p).is_some_and(|i| i.known));
-        let rank_index = RankIndex::new(&columns_of(&db));
+        let database_info = DatabaseInfo {
+            id: db.content_id(),
+            gestures: db.len(),
+            parameters: db
+                .meta()
+                .known_parameters()
+                .iter()
+                .map(|s| (*s).to_owned())
+                .collect(),
+            license: db.meta().license.clone(),
+        };
+        let model_info = ModelInfo {
+            id: model_id,
+            kind: model_kind(&model).to_owned(),
+        };
         Ok(Self {
-            rank_index,
-            db_id: db.content_id(),
+            rank_index: RankIndex::new(&columns_of(&db)),
+            wrists_m: (0..db.len())
+                .map(|g| db.wrists(g).map(|ends| ends.map(|w| w.map(f64::from))))
+                .collect(),
+            database_info,
+            model_info,
             db,
             model,
-            model_id,
             extractor: Extractor::new(set),
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
-            rig,
-            rotation_axes,
-            known,
+            animator,
         })
     }
 
@@ -353,7 +401,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
         &self.model
     }
 
-    /// The whole pipeline on a decoded clip: the Schedule and the animation.
+    /// The whole pipeline on a decoded clip: the Schedule and the animation. Each stage runs in
+    /// its own `tracing` span.
     ///
     /// # Errors
     /// [`PipelineError`] for settings out of range or an unknown speaker.
@@ -363,323 +412,131 @@ impl<D: AsRef<[u8]>> Engine<D> {
         request: &GenerateRequest,
     ) -> Result<(Schedule, Motion), PipelineError> {
         request.validate()?;
-        let meta = self.db.meta();
-        let speaker = match &request.speaker {
-            None => None,
-            Some(name) => Some(
-                meta.speakers
-                    .iter()
-                    .position(|s| s == name)
-                    .map(|i| i as u32)
-                    .ok_or_else(|| PipelineError::UnknownSpeaker {
-                        found: name.clone(),
-                        known: meta.speakers.join(", "),
-                    })?,
-            ),
-        };
+        let speaker = self.speaker_id(request.speaker.as_deref())?;
         let duration_s = clip.duration_s();
         // The database's rate by default, within the range a request may ask for.
-        let fps = request
-            .fps
-            .unwrap_or_else(|| snap_fps(meta.fps).clamp(MIN_FPS, MAX_FPS));
-        let mut warnings = Vec::new();
+        let fps = request.fps.unwrap_or_else(|| snap_fps(self.db.meta().fps));
 
-        // Timing: pitch peaks → slots. The clip's GeMAPS frame analysis does not depend on the
-        // slots, so it runs alongside the pitch tracking.
+        // The clip's GeMAPS frame analysis does not depend on the slots, so it runs alongside
+        // the pitch tracking.
         let (tracker, extractor) = (&self.tracker, &self.extractor);
-        let (track, frames) = rayon::join(
-            || tracker.track(clip.samples()),
-            || extractor.clip_frames(clip.samples()),
-        );
-        let peaks = PeakSettings {
-            prominence_hz: request.peak_prominence,
-            min_distance_s: request.peak_min_distance_s,
-        };
-        let timing = timing::slots(&track, duration_s, &peaks).map_err(|e| {
-            PipelineError::InvalidParameter {
-                name: "peak_min_distance_s",
-                message: e.to_string(),
+        let (track, frames) = info_span!("pitch_and_frames").in_scope(|| {
+            rayon::join(
+                || tracker.track(clip.samples()),
+                || extractor.clip_frames(clip.samples()),
+            )
+        });
+        let timing = info_span!("timing").in_scope(|| slots(&track, duration_s, request))?;
+        let windows = feature_windows(&timing.slots, clip.samples().len());
+        let features = info_span!("features").in_scope(|| {
+            self.extractor
+                .extract_segments_with(&frames, clip.samples(), &windows)
+        });
+        drop(frames);
+        let predictions = info_span!("prediction").in_scope(|| self.model.predict(&features));
+        let table = self.table();
+        let settings = request.plan_settings(speaker);
+        let plan = info_span!("matching").in_scope(|| {
+            matching::plan(&table, &timing.slots, &predictions, duration_s, &settings)
+        });
+        let (phases, motion) = info_span!("synthesis").in_scope(|| {
+            let seed = request.seed.unwrap_or(0);
+            (self.animator).animate(&self.db, &table, &plan.strokes, duration_s, fps, seed)
+        })?;
+        let header = self.header(clip, fps, request);
+        let analysed = analysed_windows(&timing.slots, &windows);
+        let warnings = timing.slots.is_empty().then(Warning::no_pitch_peaks);
+        let schedule = info_span!("schedule").in_scope(|| {
+            schedule::assemble(
+                header,
+                &self.db,
+                &timing.slots,
+                &analysed,
+                &plan,
+                &phases,
+                warnings.into_iter().collect(),
+            )
+        });
+        Ok((
+            schedule.map_err(PipelineError::internal("schedule"))?,
+            motion,
+        ))
+    }
+
+    /// The speaker's id in the database, when the request names one.
+    fn speaker_id(&self, name: Option<&str>) -> Result<Option<u32>, PipelineError> {
+        let Some(name) = name else { return Ok(None) };
+        let speakers = &self.db.meta().speakers;
+        let id = speakers.iter().position(|s| s == name).ok_or_else(|| {
+            PipelineError::UnknownSpeaker {
+                found: name.to_owned(),
+                known: speakers.join(", "),
             }
         })?;
-        if timing.slots.is_empty() {
-            warnings.push(Warning {
-                code: "no_pitch_peaks",
-                message: "no pitch peaks were found (silence, noise or unvoiced audio): the \
-                          animation is idle motion only"
-                    .to_owned(),
-            });
+        Ok(Some(id as u32))
+    }
+
+    /// What matching and synthesis read of the table.
+    fn table(&self) -> Table<'_> {
+        Table {
+            columns: columns_of(&self.db),
+            rank_index: &self.rank_index,
+            wrists_m: &self.wrists_m,
+            rest_wrists_m: self.db.meta().rest_pose.wrists_m,
+            v_max_m_s: self.db.meta().v_max_m_s,
         }
+    }
 
-        // Features of every slot's window, then the model's predictions. The windows start on
-        // the 10 ms frame grid so that overlapping windows share their frame analysis
-        // (architecture.md §1); the Schedule reports the window as analysed.
-        let windows: Vec<SampleRange> = timing
-            .slots
-            .iter()
-            .map(|s| {
-                SampleRange::clipped(s.window.start_s, s.window.end_s, clip.samples().len())
-                    .on_frame_grid()
-            })
-            .collect();
-        let features = self
-            .extractor
-            .extract_segments_with(&frames, clip.samples(), &windows);
-        drop(frames);
-        let predictions = self.model.predict(&features);
-
-        // Matching, slot by slot: each choice depends on where the previous stroke ended.
-        let columns = self.columns();
-        let mut matcher = Matcher::new(self.db.len());
-        let mut used = vec![false; self.db.len()];
-        let mut candidates = Vec::with_capacity(matching::CANDIDATES);
-        let mut chosen: Vec<ChosenStroke> = Vec::with_capacity(timing.slots.len());
-        let rest_wrists = meta.rest_pose.wrists_m;
-        for (k, slot) in timing.slots.iter().enumerate() {
-            let previous = chosen.last();
-            let room = timing::stroke_room(
-                slot.pitch_peak_s,
-                previous.map(|c| c.stroke.end_s),
-                slot.next_peak_s,
-                duration_s,
-            );
-            let max_duration_s =
-                timing::max_stroke_s(slot.window_length_s, slot.pitch_peak_s, room);
-            let target: [f64; 5] =
-                std::array::from_fn(|p| (predictions[k][p] * request.scale[p]).clamp(0.0, 1.0));
-            let query = Query {
-                target,
-                max_duration_s,
-                speaker,
-                used: &used,
-                no_repeat: request.no_repeat,
-                mode: request.match_mode,
-            };
-            matcher.candidates(&columns, &self.rank_index, &query, &mut candidates);
-            if candidates.is_empty() {
-                warnings.push(Warning {
-                    code: "slot_dropped",
-                    message: format!(
-                        "no stroke fits the slot at {:.2} s (at most {:.2} s of room)",
-                        slot.pitch_peak_s, max_duration_s
-                    ),
-                });
-                continue;
-            }
-            let from = previous.map_or(rest_wrists, |c| self.end_wrists(c.gesture));
-            let needs: Vec<TransitionNeed> = candidates
-                .iter()
-                .map(|c| {
-                    let stroke = timing::place_stroke(
-                        slot.pitch_peak_s,
-                        f64::from(columns.duration_s[c.gesture as usize]),
-                    );
-                    let available = match previous {
-                        Some(p) => stroke.start_s - p.stroke.end_s,
-                        None => stroke.start_s.min(FIRST_PREPARATION_S),
-                    };
-                    TransitionNeed {
-                        speed_m_s: matching::transition_speed(
-                            &from,
-                            &self.start_wrists(c.gesture),
-                            available,
-                        ),
-                    }
-                })
-                .collect();
-            let seed = request
-                .seed
-                .map(|s| s ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let Some(choice) = matching::choose(&needs, meta.v_max_m_s, seed) else {
-                continue;
-            };
-            let candidate = candidates[choice.index];
-            used[candidate.gesture as usize] = true;
-            chosen.push(ChosenStroke {
-                slot: k,
-                gesture: candidate.gesture,
-                score: candidate.score,
-                candidates_considered: candidates.len(),
-                target,
-                stroke: timing::place_stroke(
-                    slot.pitch_peak_s,
-                    f64::from(columns.duration_s[candidate.gesture as usize]),
-                ),
-            });
-        }
-
-        // Synthesis: phases at stroke speed, then every frame.
-        let timings: Vec<StrokeTiming> = chosen
-            .iter()
-            .map(|c| StrokeTiming {
-                stroke: c.stroke,
-                from_rest_m: farthest(&rest_wrists, &self.start_wrists(c.gesture)),
-                to_rest_m: farthest(&self.end_wrists(c.gesture), &rest_wrists),
-                speed_m_s: f64::from(self.db.raw(Parameter::Velocity)[c.gesture as usize]),
-            })
-            .collect();
-        let phases = synth::plan_phases(&timings, duration_s);
-        let strokes: Vec<synth::StrokeMotion> = chosen
-            .iter()
-            .map(|c| self.stroke_motion(c.gesture))
-            .collect::<Result<_, _>>()?;
-        let frames = ((duration_s * fps).round() as usize).max(1);
-        let sway = Sway {
-            seed: request.seed.unwrap_or(0),
-            ..Sway::default()
-        };
-        let poses = synth::synthesize(&self.rig, &strokes, &phases, fps, frames, &sway);
-        let motion = self.to_motion(&poses, fps)?;
-
-        let gestures = chosen
-            .iter()
-            .zip(&phases)
-            .enumerate()
-            .map(|(index, (c, phase))| {
-                let slot = &timing.slots[c.slot];
-                let window = Interval {
-                    start_s: windows[c.slot].start as f64 / f64::from(ANALYSIS_RATE_HZ),
-                    end_s: slot.window.end_s,
-                };
-                self.scheduled(index, c, phase, slot, window)
-            })
-            .collect::<Result<_, _>>()?;
-        let schedule = Schedule {
-            schema: schedule::SCHEMA,
+    fn header(&self, clip: &Clip, fps: f64, request: &GenerateRequest) -> Header {
+        Header {
             audio: AudioInfo {
-                duration_s,
+                duration_s: clip.duration_s(),
                 sample_rate_hz: clip.source_rate_hz(),
                 analysis_rate_hz: ANALYSIS_RATE_HZ,
             },
             fps,
-            database: DatabaseInfo {
-                id: self.db_id.clone(),
-                gestures: self.db.len(),
-                parameters: meta
-                    .known_parameters()
-                    .iter()
-                    .map(|s| (*s).to_owned())
-                    .collect(),
-                license: meta.license.clone(),
-            },
-            model: ModelInfo {
-                id: self.model_id.clone(),
-                kind: model_kind(&self.model).to_owned(),
-            },
+            database: self.database_info.clone(),
+            model: self.model_info.clone(),
             settings: request.schedule_settings(),
-            gestures,
-            warnings,
-        };
-        Ok((schedule, motion))
-    }
-
-    /// The matching columns, borrowed from the table.
-    fn columns(&self) -> StrokeColumns<'_> {
-        columns_of(&self.db)
-    }
-
-    fn start_wrists(&self, gesture: u32) -> [[f64; 3]; 2] {
-        wrists_f64(self.db.wrists(gesture as usize)[0])
-    }
-
-    fn end_wrists(&self, gesture: u32) -> [[f64; 3]; 2] {
-        wrists_f64(self.db.wrists(gesture as usize)[1])
-    }
-
-    /// A stroke's animated joints as quaternions, stroke frames only.
-    fn stroke_motion(&self, gesture: u32) -> Result<synth::StrokeMotion, PipelineError> {
-        let stored = self
-            .db
-            .stroke_motion(gesture as usize)
-            .map_err(|e| PipelineError::Internal(e.to_string()))?;
-        let skeleton = self.db.skeleton();
-        let frames = (stored.lead..stored.frames() - stored.trail)
-            .map(|f| {
-                let values = stored.frame(f);
-                self.rig
-                    .arm_joints
-                    .iter()
-                    .map(|&j| {
-                        let first = skeleton.first_channel(j);
-                        joint_rotation(&skeleton.joints()[j].channels, |c| {
-                            f64::from(values[first + c])
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        Ok(synth::StrokeMotion {
-            fps: self.db.meta().fps,
-            frames,
-        })
-    }
-
-    /// Channel values from per-joint rotations; positions from the rest pose.
-    fn to_motion(&self, poses: &[DQuat], fps: f64) -> Result<Motion, PipelineError> {
-        let skeleton = self.db.skeleton();
-        let rest = &self.db.meta().rest_pose.values;
-        let channels = skeleton.channel_count();
-        let joints = self.rig.rest.len();
-        let mut values = Vec::with_capacity(poses.len() / joints * channels);
-        for pose in poses.chunks_exact(joints) {
-            let start = values.len();
-            values.extend_from_slice(rest);
-            let frame = &mut values[start..start + channels];
-            for (j, axes) in self.rotation_axes.iter().enumerate() {
-                if axes.len() != 3 {
-                    continue;
-                }
-                let euler = rotation::to_euler([axes[0], axes[1], axes[2]], &mat3_of(pose[j]));
-                let joint = &skeleton.joints()[j];
-                let first = skeleton.first_channel(j);
-                let mut r = 0;
-                for (c, channel) in joint.channels.iter().enumerate() {
-                    if channel.is_rotation() {
-                        frame[first + c] = euler[r];
-                        r += 1;
-                    }
-                }
-            }
         }
-        Motion::new(skeleton.clone(), 1.0 / fps, values)
-            .map_err(|e| PipelineError::Internal(e.to_string()))
     }
+}
 
-    fn scheduled(
-        &self,
-        index: usize,
-        c: &ChosenStroke,
-        phase: &synth::Phases,
-        slot: &timing::GestureSlot,
-        window: Interval,
-    ) -> Result<ScheduledGesture, PipelineError> {
-        let entry = self
-            .db
-            .gesture(c.gesture as usize)
-            .map_err(|e| PipelineError::Internal(e.to_string()))?;
-        Ok(ScheduledGesture {
-            index,
-            pitch_peak_s: slot.pitch_peak_s,
-            window,
-            preparation: Preparation {
-                start_s: phase.preparation.start_s.max(0.0),
-                end_s: phase.preparation.end_s,
-                from: phase.from,
-            },
-            stroke: phase.stroke,
-            retraction: phase.retraction,
-            predicted: ParameterValues::from_array(c.target, &self.known),
-            matched: Match {
-                gesture_id: c.gesture,
-                source: entry.source,
-                speaker: entry.speaker,
-                hand: entry.hand,
-                params: entry.normalized,
-                raw: entry.raw,
-                score: c.score,
-                candidates_considered: c.candidates_considered,
-            },
+/// Pitch peaks → slots, with the request's peak settings.
+fn slots(
+    track: &crate::pitch::PitchTrack,
+    duration_s: f64,
+    request: &GenerateRequest,
+) -> Result<timing::Timing, PipelineError> {
+    let peaks = PeakSettings {
+        prominence_hz: request.peak_prominence,
+        min_distance_s: request.peak_min_distance_s,
+    };
+    timing::slots(track, duration_s, &peaks).map_err(|e| PipelineError::InvalidParameter {
+        name: "peak_min_distance_s",
+        message: e.to_string(),
+    })
+}
+
+/// The samples whose features predict each slot. The windows start on the 10 ms frame grid so
+/// that overlapping windows share their frame analysis (architecture.md §1).
+fn feature_windows(slots: &[GestureSlot], samples: usize) -> Vec<SampleRange> {
+    slots
+        .iter()
+        .map(|s| SampleRange::clipped(s.window.start_s, s.window.end_s, samples).on_frame_grid())
+        .collect()
+}
+
+/// The slots' windows as analysed, which the Schedule reports: the start on the frame grid.
+fn analysed_windows(slots: &[GestureSlot], windows: &[SampleRange]) -> Vec<Interval> {
+    slots
+        .iter()
+        .zip(windows)
+        .map(|(slot, w)| Interval {
+            start_s: w.start as f64 / f64::from(ANALYSIS_RATE_HZ),
+            end_s: slot.window.end_s,
         })
-    }
+        .collect()
 }
 
 /// The matching columns of a table, borrowed in place.
@@ -691,33 +548,21 @@ fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
     }
 }
 
-/// Time a first preparation may take at most when computing its transition speed, s.
-const FIRST_PREPARATION_S: f64 = 1.0;
-
-/// A slot's chosen stroke.
-#[derive(Debug, Clone, Copy)]
-struct ChosenStroke {
-    slot: usize,
-    gesture: u32,
-    score: f64,
-    candidates_considered: usize,
-    target: [f64; 5],
-    stroke: Interval,
-}
-
-/// A rate within 0.01 % of a whole number is that number: BVH frame times are printed to a few
-/// digits (`0.0333333`), which should still mean 30 fps.
 /// The output frame rates a request may ask for, frames per second.
 const MIN_FPS: f64 = 1.0;
 const MAX_FPS: f64 = 240.0;
 
+/// A database's rate as an output rate: within 0.01 % of a whole number it is that number (BVH
+/// frame times are printed to a few digits, `0.0333333`, which should still mean 30 fps), and
+/// within the range a request may ask for.
 fn snap_fps(fps: f64) -> f64 {
     let whole = fps.round();
-    if (fps - whole).abs() < 1e-4 * whole {
+    let snapped = if (fps - whole).abs() < 1e-4 * whole {
         whole
     } else {
         fps
-    }
+    };
+    snapped.clamp(MIN_FPS, MAX_FPS)
 }
 
 fn model_kind(model: &Model) -> &'static str {
@@ -725,116 +570,6 @@ fn model_kind(model: &Model) -> &'static str {
         ModelKind::Prior => "prior",
         ModelKind::Trained => "trained",
     }
-}
-
-fn sha256_id(bytes: &[u8]) -> String {
-    use sha2::Digest;
-    let digest = sha2::Sha256::digest(bytes);
-    let mut id = String::from("sha256:");
-    for b in digest.iter() {
-        let _ = write!(id, "{b:02x}");
-    }
-    id
-}
-
-fn wrists_f64(w: [[f32; 3]; 2]) -> [[f64; 3]; 2] {
-    w.map(|p| p.map(f64::from))
-}
-
-/// The larger of the two wrists' distances.
-fn farthest(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2]) -> f64 {
-    let d = |x: &[f64; 3], y: &[f64; 3]| rotation::norm(&rotation::sub(x, y));
-    d(&a[0], &b[0]).max(d(&a[1], &b[1]))
-}
-
-/// A joint's local rotation from its rotation channels, composed in listed order.
-fn joint_rotation(channels: &[crate::motion::Channel], value: impl Fn(usize) -> f64) -> DQuat {
-    channels
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.is_rotation())
-        .fold(DQuat::IDENTITY, |q, (i, c)| {
-            let angle = value(i).to_radians();
-            q * match c.axis() {
-                0 => DQuat::from_rotation_x(angle),
-                1 => DQuat::from_rotation_y(angle),
-                _ => DQuat::from_rotation_z(angle),
-            }
-        })
-}
-
-/// The row-major matrix of a unit quaternion (column-vector convention, as `motion::rotation`).
-fn mat3_of(q: DQuat) -> rotation::Mat3 {
-    let m = glam::DMat3::from_quat(q);
-    std::array::from_fn(|i| std::array::from_fn(|j| m.col(j)[i]))
-}
-
-/// The synthesis rig of a stored skeleton: rest rotations, the arm chains (from the clavicle or
-/// shoulder down), and the torso/head joints that sway.
-fn rig_of(meta: &crate::db::Metadata) -> Result<(Rig, Vec<Vec<usize>>), String> {
-    let skeleton = &meta.skeleton;
-    let joints = skeleton.joints();
-    let rest_values = &meta.rest_pose.values;
-    if rest_values.len() != skeleton.channel_count() {
-        return Err(format!(
-            "the rest pose has {} values for {} channels",
-            rest_values.len(),
-            skeleton.channel_count()
-        ));
-    }
-    let rest: Vec<DQuat> = (0..joints.len())
-        .map(|j| {
-            let first = skeleton.first_channel(j);
-            joint_rotation(&joints[j].channels, |c| rest_values[first + c])
-        })
-        .collect();
-    let rotation_axes: Vec<Vec<usize>> = joints
-        .iter()
-        .map(|j| {
-            j.channels
-                .iter()
-                .filter(|c| c.is_rotation())
-                .map(|c| c.axis())
-                .collect()
-        })
-        .collect();
-    let is_below = |mut j: usize, top: usize| loop {
-        if j == top {
-            return true;
-        }
-        match joints[j].parent {
-            Some(p) => j = p,
-            None => return false,
-        }
-    };
-    let tops: Vec<usize> = [&meta.roles.left, &meta.roles.right]
-        .iter()
-        .map(|arm| arm.clavicle.unwrap_or(arm.shoulder))
-        .collect();
-    let arm_joints: Vec<usize> = (0..joints.len())
-        .filter(|&j| !joints[j].end_site && rotation_axes[j].len() == 3)
-        .filter(|&j| tops.iter().any(|&t| is_below(j, t)))
-        .collect();
-    if arm_joints.is_empty() {
-        return Err("no rotating arm joints below the clavicles/shoulders".to_owned());
-    }
-    let sway_joints: Vec<usize> = (1..joints.len())
-        .filter(|&j| !joints[j].end_site && rotation_axes[j].len() == 3 && !arm_joints.contains(&j))
-        .filter(|&j| {
-            let name = joints[j].name.to_ascii_lowercase();
-            ["spine", "chest", "neck", "head"]
-                .iter()
-                .any(|k| name.contains(k))
-        })
-        .collect();
-    Ok((
-        Rig {
-            rest,
-            arm_joints,
-            sway_joints,
-        },
-        rotation_axes,
-    ))
 }
 
 impl GestureService for Engine<memmap2::Mmap> {
@@ -854,7 +589,7 @@ impl GestureService for Engine<memmap2::Mmap> {
         )?;
         let (schedule, motion) = self.run(&clip, request)?;
         let bvh = if want_bvh {
-            Some(bvh::write(&motion).map_err(|e| PipelineError::Internal(e.to_string()))?)
+            Some(bvh::write(&motion).map_err(PipelineError::internal("BVH output"))?)
         } else {
             None
         };
@@ -863,7 +598,7 @@ impl GestureService for Engine<memmap2::Mmap> {
 
     fn database_json(&self) -> serde_json::Value {
         serde_json::to_value(crate::db::Description {
-            id: self.db_id.clone(),
+            id: self.database_info.id.clone(),
             summary: self.db.summary(),
         })
         .unwrap_or_default()
@@ -881,7 +616,7 @@ impl GestureService for Engine<memmap2::Mmap> {
 
     fn model_json(&self) -> serde_json::Value {
         serde_json::json!({
-            "id": self.model_id,
+            "id": self.model_info.id,
             "kind": model_kind(&self.model),
             "description": self.model.description,
             "feature_set": self.model.feature_set,

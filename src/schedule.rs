@@ -7,10 +7,14 @@
 
 use serde::Serialize;
 
-use crate::matching::MatchMode;
+use crate::db::{DbError, GestureDb};
+use crate::matching::{DroppedSlot, MatchMode, Plan};
+use crate::motion::Hand;
+use crate::params::PARAMETERS;
 pub use crate::params::ParameterValues;
-use crate::segment::Hand;
-use crate::timing::Interval;
+use crate::synth::Phases;
+pub use crate::synth::PreparationFrom;
+use crate::timing::{GestureSlot, Interval};
 
 /// The schema string of every schedule.
 pub const SCHEMA: &str = "expressgesture.schedule/1";
@@ -114,16 +118,6 @@ pub struct ScheduledGesture {
     pub matched: Match,
 }
 
-/// Where a preparation starts from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PreparationFrom {
-    /// The rest pose.
-    Rest,
-    /// The previous stroke's end pose (the previous gesture then has no retraction).
-    Previous,
-}
-
 /// The movement into a stroke.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Preparation {
@@ -163,6 +157,111 @@ pub struct Warning {
     pub code: &'static str,
     /// What happened, for a person.
     pub message: String,
+}
+
+/// What a Schedule says about a request besides its gestures and warnings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    /// The input audio.
+    pub audio: AudioInfo,
+    /// Frame rate of the animation.
+    pub fps: f64,
+    /// The database searched.
+    pub database: DatabaseInfo,
+    /// The model that predicted the parameters.
+    pub model: ModelInfo,
+    /// The settings in force.
+    pub settings: Settings,
+}
+
+impl Warning {
+    /// The request's audio has no pitch peaks, so there are no slots.
+    pub fn no_pitch_peaks() -> Self {
+        Self {
+            code: "no_pitch_peaks",
+            message: "no pitch peaks were found (silence, noise or unvoiced audio): the \
+                      animation is idle motion only"
+                .to_owned(),
+        }
+    }
+
+    /// No stroke fits a slot.
+    pub fn slot_dropped(dropped: &DroppedSlot) -> Self {
+        Self {
+            code: "slot_dropped",
+            message: format!(
+                "no stroke fits the slot at {:.2} s (at most {:.2} s of room)",
+                dropped.pitch_peak_s, dropped.max_duration_s
+            ),
+        }
+    }
+}
+
+/// The Schedule of a request: one gesture per planned stroke with its phases (`phases[i]`
+/// belongs to `plan.strokes[i]`), the slots' windows as analysed (`windows[k]` of `slots[k]`),
+/// and the warnings — those of the earlier stages, then one per dropped slot.
+///
+/// # Errors
+/// [`DbError`] when a chosen stroke's entry cannot be read from the table.
+pub fn assemble<D: AsRef<[u8]>>(
+    header: Header,
+    db: &GestureDb<D>,
+    slots: &[GestureSlot],
+    windows: &[Interval],
+    plan: &Plan,
+    phases: &[Phases],
+    mut warnings: Vec<Warning>,
+) -> Result<Schedule, DbError> {
+    warnings.extend(plan.dropped.iter().map(Warning::slot_dropped));
+    let known: [bool; 5] = std::array::from_fn(|p| {
+        header
+            .database
+            .parameters
+            .iter()
+            .any(|n| n == PARAMETERS[p])
+    });
+    let gestures = plan
+        .strokes
+        .iter()
+        .zip(phases)
+        .enumerate()
+        .map(|(index, (c, phase))| {
+            let entry = db.gesture(c.gesture as usize)?;
+            Ok(ScheduledGesture {
+                index,
+                pitch_peak_s: slots[c.slot].pitch_peak_s,
+                window: windows[c.slot],
+                preparation: Preparation {
+                    start_s: phase.preparation.start_s.max(0.0),
+                    end_s: phase.preparation.end_s,
+                    from: phase.from,
+                },
+                stroke: phase.stroke,
+                retraction: phase.retraction,
+                predicted: ParameterValues::from_array(c.target, &known),
+                matched: Match {
+                    gesture_id: c.gesture,
+                    source: entry.source,
+                    speaker: entry.speaker,
+                    hand: entry.hand,
+                    params: entry.normalized,
+                    raw: entry.raw,
+                    score: c.score,
+                    candidates_considered: c.candidates_considered,
+                },
+            })
+        })
+        .collect::<Result<_, DbError>>()?;
+    Ok(Schedule {
+        schema: SCHEMA,
+        audio: header.audio,
+        fps: header.fps,
+        database: header.database,
+        model: header.model,
+        settings: header.settings,
+        gestures,
+        warnings,
+    })
 }
 
 #[cfg(test)]

@@ -9,12 +9,44 @@
 //! curves in the tangent space of the target pose, with end velocities taken from the strokes,
 //! so that pose and angular velocity are continuous at every phase boundary.
 
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::schedule::PreparationFrom;
+use crate::db::{DbError, GestureDb, Metadata};
+use crate::matching::{self, PlannedStroke, Table};
+use crate::motion::euler::{joint_quat, to_euler};
+use crate::motion::{Motion, MotionError};
+use crate::params::Parameter;
 use crate::timing::Interval;
+
+/// Where a preparation starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PreparationFrom {
+    /// The rest pose.
+    Rest,
+    /// The previous stroke's end pose (the previous gesture then has no retraction).
+    Previous,
+}
+
+/// Synthesis failed on a database the engine accepted: a bug or a damaged file, never the
+/// request's fault.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// A chosen stroke's stored motion cannot be read.
+    #[error("gesture {gesture}: its stored motion cannot be read")]
+    StoredMotion {
+        /// The stroke.
+        gesture: u32,
+        /// Why.
+        #[source]
+        source: DbError,
+    },
+    /// The synthesised channel values do not fit the skeleton.
+    #[error("the synthesised frames do not fit the skeleton")]
+    Motion(#[source] MotionError),
+}
 
 /// Shortest and longest preparation, s.
 pub const PREPARATION_S: (f64, f64) = (0.25, 1.0);
@@ -187,6 +219,205 @@ pub struct Rig {
     pub arm_joints: Vec<usize>,
     /// Torso and head joints that sway at idle.
     pub sway_joints: Vec<usize>,
+}
+
+/// Synthesis planned once for a gesture database: its rig, and the Euler order each joint's
+/// rotation goes back into.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Animator {
+    rig: Rig,
+    /// Rotation channel axes of every node with three of them (none for end sites and joints
+    /// with fewer).
+    euler_orders: Vec<Option<[usize; 3]>>,
+}
+
+impl Animator {
+    /// The rig of a stored skeleton: rest rotations, the arm chains (from the clavicle or
+    /// shoulder down), and the torso/head joints that sway.
+    ///
+    /// # Errors
+    /// What the database lacks for animation (a rest pose that fits, rotating arm joints).
+    pub fn new(meta: &Metadata) -> Result<Self, String> {
+        let skeleton = &meta.skeleton;
+        let joints = skeleton.joints();
+        let rest_values = &meta.rest_pose.values;
+        if rest_values.len() != skeleton.channel_count() {
+            return Err(format!(
+                "the rest pose has {} values for {} channels",
+                rest_values.len(),
+                skeleton.channel_count()
+            ));
+        }
+        let rest: Vec<DQuat> = (0..joints.len())
+            .map(|j| {
+                let values = skeleton.frame_values(j, rest_values).iter().copied();
+                joint_quat(&joints[j].channels, values)
+            })
+            .collect();
+        let euler_orders: Vec<Option<[usize; 3]>> = joints
+            .iter()
+            .map(|j| {
+                let axes: Vec<usize> = j
+                    .channels
+                    .iter()
+                    .filter(|c| c.is_rotation())
+                    .map(|c| c.axis())
+                    .collect();
+                <[usize; 3]>::try_from(axes).ok()
+            })
+            .collect();
+        let is_below = |mut j: usize, top: usize| loop {
+            if j == top {
+                return true;
+            }
+            match joints[j].parent {
+                Some(p) => j = p,
+                None => return false,
+            }
+        };
+        let tops: Vec<usize> = [&meta.roles.left, &meta.roles.right]
+            .iter()
+            .map(|arm| arm.clavicle.unwrap_or(arm.shoulder))
+            .collect();
+        let arm_joints: Vec<usize> = (0..joints.len())
+            .filter(|&j| !joints[j].end_site && euler_orders[j].is_some())
+            .filter(|&j| tops.iter().any(|&t| is_below(j, t)))
+            .collect();
+        if arm_joints.is_empty() {
+            return Err("no rotating arm joints below the clavicles/shoulders".to_owned());
+        }
+        let sway_joints: Vec<usize> = (1..joints.len())
+            .filter(|&j| {
+                !joints[j].end_site && euler_orders[j].is_some() && !arm_joints.contains(&j)
+            })
+            .filter(|&j| {
+                let name = joints[j].name.to_ascii_lowercase();
+                ["spine", "chest", "neck", "head"]
+                    .iter()
+                    .any(|k| name.contains(k))
+            })
+            .collect();
+        Ok(Self {
+            rig: Rig {
+                rest,
+                arm_joints,
+                sway_joints,
+            },
+            euler_orders,
+        })
+    }
+
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+
+    /// The phases of the planned strokes and the whole animation, `duration_s` long at `fps`
+    /// (frame k at k / fps), its idle sway seeded with `seed`.
+    ///
+    /// # Errors
+    /// [`SynthError`] when the database's stored motion is damaged.
+    pub fn animate<D: AsRef<[u8]>>(
+        &self,
+        db: &GestureDb<D>,
+        table: &Table<'_>,
+        strokes: &[PlannedStroke],
+        duration_s: f64,
+        fps: f64,
+        seed: u64,
+    ) -> Result<(Vec<Phases>, Motion), SynthError> {
+        let rest = &table.rest_wrists_m;
+        let timings: Vec<StrokeTiming> = strokes
+            .iter()
+            .map(|c| {
+                let [start, end] = &table.wrists_m[c.gesture as usize];
+                StrokeTiming {
+                    stroke: c.stroke,
+                    from_rest_m: matching::farthest_wrist_m(rest, start),
+                    to_rest_m: matching::farthest_wrist_m(end, rest),
+                    speed_m_s: f64::from(db.raw(Parameter::Velocity)[c.gesture as usize]),
+                }
+            })
+            .collect();
+        let phases = plan_phases(&timings, duration_s);
+        let motions: Vec<StrokeMotion> = strokes
+            .iter()
+            .map(|c| self.stroke_motion(db, c.gesture))
+            .collect::<Result<_, _>>()?;
+        let frames = ((duration_s * fps).round() as usize).max(1);
+        let sway = Sway {
+            seed,
+            ..Sway::default()
+        };
+        let poses = synthesize(&self.rig, &motions, &phases, fps, frames, &sway);
+        Ok((phases, self.to_motion(db, &poses, fps)?))
+    }
+
+    /// A stroke's animated joints as quaternions, stroke frames only.
+    fn stroke_motion<D: AsRef<[u8]>>(
+        &self,
+        db: &GestureDb<D>,
+        gesture: u32,
+    ) -> Result<StrokeMotion, SynthError> {
+        let stored = db
+            .stroke_motion(gesture as usize)
+            .map_err(|source| SynthError::StoredMotion { gesture, source })?;
+        let skeleton = db.skeleton();
+        let frames = (stored.lead..stored.frames() - stored.trail)
+            .map(|f| {
+                let values = stored.frame(f);
+                self.rig
+                    .arm_joints
+                    .iter()
+                    .map(|&j| {
+                        let values = skeleton
+                            .frame_values(j, values)
+                            .iter()
+                            .map(|&v| f64::from(v));
+                        joint_quat(&skeleton.joints()[j].channels, values)
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(StrokeMotion {
+            fps: db.meta().fps,
+            frames,
+        })
+    }
+
+    /// Channel values from per-joint rotations; positions from the rest pose.
+    fn to_motion<D: AsRef<[u8]>>(
+        &self,
+        db: &GestureDb<D>,
+        poses: &[DQuat],
+        fps: f64,
+    ) -> Result<Motion, SynthError> {
+        let skeleton = db.skeleton();
+        let rest = &db.meta().rest_pose.values;
+        let channels = skeleton.channel_count();
+        let joints = self.rig.rest.len();
+        let mut values = Vec::with_capacity(poses.len() / joints * channels);
+        for pose in poses.chunks_exact(joints) {
+            let start = values.len();
+            values.extend_from_slice(rest);
+            let frame = &mut values[start..start + channels];
+            for (j, order) in self.euler_orders.iter().enumerate() {
+                let Some(order) = *order else { continue };
+                let euler = to_euler(order, &DMat3::from_quat(pose[j]));
+                let joint = &skeleton.joints()[j];
+                let first = skeleton.first_channel(j);
+                let rotations = joint
+                    .channels
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.is_rotation());
+                for ((c, _), angle) in rotations.zip(euler) {
+                    frame[first + c] = angle;
+                }
+            }
+        }
+        Motion::new(skeleton.clone(), 1.0 / fps, values).map_err(SynthError::Motion)
+    }
 }
 
 /// Renders `frames` output frames at `fps` (frame k at k / fps), frame-major:

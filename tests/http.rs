@@ -113,14 +113,14 @@ impl TestEngine {
         )?;
         let duration_s = clip.duration_s();
         let track = PitchTracker::new(clip.sample_rate_hz(), PitchSettings::default())
-            .map_err(|e| PipelineError::Internal(e.to_string()))?
+            .map_err(PipelineError::internal("pitch tracker"))?
             .track(clip.samples());
         let settings = PeakSettings {
             prominence_hz: request.peak_prominence,
             min_distance_s: request.peak_min_distance_s,
         };
         let found = timing::slots(&track, duration_s, &settings)
-            .map_err(|e| PipelineError::Internal(e.to_string()))?;
+            .map_err(PipelineError::internal("timing"))?;
         let mut warnings = Vec::new();
         if found.slots.is_empty() {
             warnings.push(Warning {

@@ -9,8 +9,8 @@ use std::io::{self, Write};
 
 use super::format::{self, ALIGN, ENTRY, FIXED_HEADER, FORMAT_VERSION, MAGIC};
 use super::{Metadata, ParameterInfo, SECTIONS};
+use crate::motion::Hand;
 use crate::params::{PARAMETER_COUNT, Parameter};
-use crate::segment::Hand;
 
 /// One stroke's measurements.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -14,7 +14,6 @@
 use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
-use sha2::Digest;
 
 use super::builder::{BuildError, StrokeRow, TableBuilder, quantile};
 use super::{Metadata, MotionInfo, RestPose, SCHEMA, SourceInfo};
@@ -296,15 +295,13 @@ fn load_one(file: &InputFile, map: &JointMap) -> Result<LoadedSource, IngestErro
             source,
         })?;
     let track = BodyTrack::new(&motion, &roles, &space);
-    let digest = sha2::Sha256::digest(&bytes);
-    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
     Ok(LoadedSource {
         input: file.clone(),
         motion,
         roles,
         space,
         track,
-        sha256: format!("sha256:{hex}"),
+        sha256: crate::digest::sha256_id(&bytes),
         license_file: find_license(&file.path),
     })
 }
@@ -375,7 +372,7 @@ fn skeleton_difference(a: &Motion, b: &Motion) -> Option<String> {
     ))
 }
 
-fn to_f32_row(v: &[f64; 3]) -> [f32; 3] {
+fn to_f32_row(v: &glam::DVec3) -> [f32; 3] {
     [v[0] as f32, v[1] as f32, v[2] as f32]
 }
 
@@ -492,7 +489,10 @@ pub fn build(
     let rest_pose = RestPose {
         origin: format!("frame 0 of {}", first.input.given),
         values: rest_values,
-        wrists_m: [first.track.left.wrist[0], first.track.right.wrist[0]],
+        wrists_m: [
+            first.track.left.wrist[0].to_array(),
+            first.track.right.wrist[0].to_array(),
+        ],
     };
     let meta = Metadata {
         schema: SCHEMA.into(),
@@ -594,7 +594,7 @@ pub fn strokes_from_annotations(
                 interval: StrokeInterval {
                     start_s: a.start_s,
                     end_s: a.end_s,
-                    hand: a.hand.unwrap_or(crate::segment::Hand::Both),
+                    hand: a.hand.unwrap_or(crate::motion::Hand::Both),
                 },
                 speaker: a.speaker.clone(),
             })

@@ -12,9 +12,9 @@ use super::format::{
     self, ALIGN, ENTRY, FIXED_HEADER, FORMAT_VERSION, MAGIC, SectionEntry, u32_at, u64_at,
 };
 use super::{DbError, Metadata, ParameterInfo, SECTIONS};
+use crate::motion::Hand;
 use crate::motion::{Motion, Skeleton};
 use crate::params::{PARAMETER_COUNT, Parameter};
-use crate::segment::Hand;
 
 const META: usize = 0;
 const RAW: usize = 1;
@@ -645,14 +645,7 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
 
     /// `sha256:` of the whole file: the database id in schedules. Reads every byte.
     pub fn content_id(&self) -> String {
-        use sha2::Digest;
-        let digest = sha2::Sha256::digest(self.data.as_ref());
-        let mut s = String::with_capacity(7 + 64);
-        s.push_str("sha256:");
-        for b in digest.iter() {
-            s.push_str(&format!("{b:02x}"));
-        }
-        s
+        crate::digest::sha256_id(self.data.as_ref())
     }
 
     /// The full integrity check: every section's checksum, zero padding, a non-decreasing

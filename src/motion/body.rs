@@ -5,96 +5,12 @@
 //! The unit is detected from the skeleton's height in its first frame (the extent of all nodes
 //! along the up axis), unless the joint map sets it; the up axis is Y unless set.
 
+use glam::DVec3;
+
 use super::fk::ForwardKinematics;
 use super::roles::{ArmRoles, JointRoles};
-use super::rotation::{Vec3, norm, sub};
-use super::{Motion, Skeleton};
-use crate::segment::{Hand, WristTrack};
-
-/// A length unit of a motion file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Unit {
-    /// Metres.
-    M,
-    /// Centimetres.
-    Cm,
-    /// Millimetres.
-    Mm,
-    /// Inches (never detected automatically: inch and centimetre heights overlap).
-    Inch,
-}
-
-impl Unit {
-    /// Metres per unit.
-    pub fn metres(self) -> f64 {
-        match self {
-            Unit::M => 1.0,
-            Unit::Cm => 0.01,
-            Unit::Mm => 0.001,
-            Unit::Inch => 0.0254,
-        }
-    }
-
-    /// Detects the unit from a standing skeleton's height in file units.
-    ///
-    /// # Errors
-    /// [`UnitError::Undetectable`] outside the human ranges 0.3–3 m, 30–300 cm, 300–3000 mm.
-    pub fn detect(height: f64) -> Result<Unit, UnitError> {
-        match height {
-            h if (0.3..=3.0).contains(&h) => Ok(Unit::M),
-            h if (30.0..=300.0).contains(&h) => Ok(Unit::Cm),
-            h if (300.0..=3000.0).contains(&h) => Ok(Unit::Mm),
-            h => Err(UnitError::Undetectable { height: h }),
-        }
-    }
-}
-
-/// The axis that points up in a motion file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum UpAxis {
-    /// +X up.
-    X,
-    /// +Y up (the BVH convention and the default).
-    Y,
-    /// +Z up.
-    Z,
-}
-
-impl UpAxis {
-    /// The axis index.
-    pub fn index(self) -> usize {
-        match self {
-            UpAxis::X => 0,
-            UpAxis::Y => 1,
-            UpAxis::Z => 2,
-        }
-    }
-
-    /// A proper rotation taking this axis to +Y.
-    pub fn to_y_up(self, p: Vec3) -> Vec3 {
-        match self {
-            UpAxis::X => [-p[1], p[0], p[2]],
-            UpAxis::Y => p,
-            UpAxis::Z => [p[0], p[2], -p[1]],
-        }
-    }
-}
-
-/// The unit could not be resolved.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum UnitError {
-    /// The height fits no known unit.
-    #[error(
-        "cannot tell the length unit from a skeleton height of {height} (expected 0.3–3 for \
-         metres, 30–300 for centimetres or 300–3000 for millimetres); set \"unit\" in a joint map"
-    )]
-    Undetectable {
-        /// Height along the up axis, in file units.
-        height: f64,
-    },
-}
+use super::units::{Unit, UnitError, UpAxis};
+use super::{Hand, Motion, Skeleton};
 
 /// How file coordinates become body-frame coordinates.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -126,10 +42,8 @@ impl BodySpace {
     }
 
     /// `p − hips` in metres, Y up.
-    pub fn to_body(&self, p: &Vec3, hips: &Vec3) -> Vec3 {
-        let d = sub(p, hips);
-        let s = self.unit.metres();
-        self.up.to_y_up([d[0] * s, d[1] * s, d[2] * s])
+    pub fn to_body(&self, p: DVec3, hips: DVec3) -> DVec3 {
+        self.up.to_y_up((p - hips) * self.unit.metres())
     }
 }
 
@@ -156,13 +70,13 @@ pub fn skeleton_height(m: &Motion, up: UpAxis) -> f64 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmTrack {
     /// Shoulder (S) per frame.
-    pub shoulder: Vec<Vec3>,
+    pub shoulder: Vec<DVec3>,
     /// Elbow (E) per frame.
-    pub elbow: Vec<Vec3>,
+    pub elbow: Vec<DVec3>,
     /// Wrist (W) per frame.
-    pub wrist: Vec<Vec3>,
+    pub wrist: Vec<DVec3>,
     /// Fingertips, `tip_count` per frame, row-major.
-    pub tips: Vec<Vec3>,
+    pub tips: Vec<DVec3>,
     /// Fingertips per frame (0 without finger joints).
     pub tip_count: usize,
     /// Mean fingertip distance from the wrist in the rest pose (offsets only), metres; NaN
@@ -195,8 +109,8 @@ impl BodyTrack {
         for f in 0..n {
             let pos = fk.pose(s, m.frame(f));
             let hips = pos[roles.hips];
-            left.push(pos, &hips, &roles.left, space);
-            right.push(pos, &hips, &roles.right, space);
+            left.push(pos, hips, &roles.left, space);
+            right.push(pos, hips, &roles.right, space);
         }
         Self {
             fps: m.fps(),
@@ -216,10 +130,11 @@ impl BodyTrack {
 
     /// The wrists only, as the stroke segmenter reads them.
     pub fn wrist_track(&self) -> WristTrack {
+        let positions = |w: &[DVec3]| w.iter().map(|p| p.to_array()).collect();
         WristTrack {
             fps: self.fps,
-            left: self.left.wrist.clone(),
-            right: self.right.wrist.clone(),
+            left: positions(&self.left.wrist),
+            right: positions(&self.right.wrist),
         }
     }
 }
@@ -239,7 +154,7 @@ impl ArmTrack {
             let w = rest[arm.wrist];
             arm.fingertips
                 .iter()
-                .map(|&t| norm(&sub(&rest[t], &w)) * space.unit.metres())
+                .map(|&t| rest[t].distance(w) * space.unit.metres())
                 .sum::<f64>()
                 / arm.fingertips.len() as f64
         };
@@ -253,39 +168,30 @@ impl ArmTrack {
         }
     }
 
-    fn push(&mut self, pos: &[Vec3], hips: &Vec3, arm: &ArmRoles, space: &BodySpace) {
-        self.shoulder.push(space.to_body(&pos[arm.shoulder], hips));
-        self.elbow.push(space.to_body(&pos[arm.elbow], hips));
-        self.wrist.push(space.to_body(&pos[arm.wrist], hips));
+    fn push(&mut self, pos: &[DVec3], hips: DVec3, arm: &ArmRoles, space: &BodySpace) {
+        self.shoulder.push(space.to_body(pos[arm.shoulder], hips));
+        self.elbow.push(space.to_body(pos[arm.elbow], hips));
+        self.wrist.push(space.to_body(pos[arm.wrist], hips));
         for &t in &arm.fingertips {
-            self.tips.push(space.to_body(&pos[t], hips));
+            self.tips.push(space.to_body(pos[t], hips));
         }
     }
+}
+
+/// Wrist positions of both hands, one sample per motion frame: metres, body frame (relative to
+/// the pelvis), Y up — what the stroke segmenter reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WristTrack {
+    /// Samples per second.
+    pub fps: f64,
+    /// Left wrist position per frame.
+    pub left: Vec<[f64; 3]>,
+    /// Right wrist position per frame.
+    pub right: Vec<[f64; 3]>,
 }
 
 /// Wrist positions of both hands over `m`: metres, pelvis-relative, Y up — the input of
 /// `segment::auto_strokes`.
 pub fn wrist_track(m: &Motion, roles: &JointRoles, space: &BodySpace) -> WristTrack {
     BodyTrack::new(m, roles, space).wrist_track()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn human_heights_map_to_their_units() {
-        assert_eq!(Unit::detect(1.7).unwrap(), Unit::M);
-        assert_eq!(Unit::detect(165.0).unwrap(), Unit::Cm);
-        assert_eq!(Unit::detect(1750.0).unwrap(), Unit::Mm);
-        let e = Unit::detect(12.0).unwrap_err();
-        assert!(e.to_string().contains("12"), "{e}");
-    }
-
-    #[test]
-    fn z_up_becomes_y_up_by_a_proper_rotation() {
-        assert_eq!(UpAxis::Z.to_y_up([0.0, 0.0, 1.0]), [0.0, 1.0, 0.0]);
-        assert_eq!(UpAxis::Z.to_y_up([1.0, 0.0, 0.0]), [1.0, 0.0, 0.0]);
-        assert_eq!(UpAxis::X.to_y_up([1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]);
-    }
 }

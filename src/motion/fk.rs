@@ -3,18 +3,18 @@
 //!
 //! [`ForwardKinematics`] owns its output buffers, so posing frame after frame allocates nothing.
 
-use super::rotation::{IDENTITY, Mat3, Vec3, apply, axis_rotation, mul};
+use glam::{DMat3, DVec3};
+
+use super::euler::joint_matrix;
 use super::{Joint, Skeleton};
 
 /// The local transform of `joint` for its channel values `values` (one per channel, in order):
 /// rotation channels compose in listed order; position channels replace offset components.
-pub fn local_transform(joint: &Joint, values: &[f64]) -> (Mat3, Vec3) {
-    let mut r = IDENTITY;
-    let mut t = joint.offset;
+pub fn local_transform(joint: &Joint, values: &[f64]) -> (DMat3, DVec3) {
+    let r = joint_matrix(&joint.channels, values.iter().copied());
+    let mut t = DVec3::from(joint.offset);
     for (c, v) in joint.channels.iter().zip(values) {
-        if c.is_rotation() {
-            r = mul(&r, &axis_rotation(c.axis(), *v));
-        } else {
+        if !c.is_rotation() {
             t[c.axis()] = *v;
         }
     }
@@ -24,16 +24,16 @@ pub fn local_transform(joint: &Joint, values: &[f64]) -> (Mat3, Vec3) {
 /// Reusable forward-kinematics buffers for one skeleton.
 #[derive(Debug, Clone)]
 pub struct ForwardKinematics {
-    rotations: Vec<Mat3>,
-    positions: Vec<Vec3>,
+    rotations: Vec<DMat3>,
+    positions: Vec<DVec3>,
 }
 
 impl ForwardKinematics {
     /// Buffers sized for `skeleton`.
     pub fn new(skeleton: &Skeleton) -> Self {
         Self {
-            rotations: vec![IDENTITY; skeleton.len()],
-            positions: vec![[0.0; 3]; skeleton.len()],
+            rotations: vec![DMat3::IDENTITY; skeleton.len()],
+            positions: vec![DVec3::ZERO; skeleton.len()],
         }
     }
 
@@ -42,29 +42,28 @@ impl ForwardKinematics {
     /// # Panics
     /// If `frame` is shorter than the skeleton's channel count or the buffers were made for
     /// another skeleton.
-    pub fn pose(&mut self, skeleton: &Skeleton, frame: &[f64]) -> &[Vec3] {
+    pub fn pose(&mut self, skeleton: &Skeleton, frame: &[f64]) -> &[DVec3] {
         for (i, joint) in skeleton.joints().iter().enumerate() {
-            let first = skeleton.first_channel(i);
-            let (r, t) = local_transform(joint, &frame[first..first + joint.channels.len()]);
+            let (r, t) = local_transform(joint, skeleton.frame_values(i, frame));
             self.place(i, joint.parent, r, t);
         }
         &self.positions
     }
 
     /// The rest pose: offsets only, every channel ignored.
-    pub fn rest(&mut self, skeleton: &Skeleton) -> &[Vec3] {
+    pub fn rest(&mut self, skeleton: &Skeleton) -> &[DVec3] {
         for (i, joint) in skeleton.joints().iter().enumerate() {
-            self.place(i, joint.parent, IDENTITY, joint.offset);
+            self.place(i, joint.parent, DMat3::IDENTITY, DVec3::from(joint.offset));
         }
         &self.positions
     }
 
     /// Global orientations from the last call to [`pose`](Self::pose) or [`rest`](Self::rest).
-    pub fn rotations(&self) -> &[Mat3] {
+    pub fn rotations(&self) -> &[DMat3] {
         &self.rotations
     }
 
-    fn place(&mut self, i: usize, parent: Option<usize>, r: Mat3, t: Vec3) {
+    fn place(&mut self, i: usize, parent: Option<usize>, r: DMat3, t: DVec3) {
         match parent {
             None => {
                 self.rotations[i] = r;
@@ -72,10 +71,8 @@ impl ForwardKinematics {
             }
             Some(p) => {
                 let pr = self.rotations[p];
-                let d = apply(&pr, &t);
-                let pp = self.positions[p];
-                self.rotations[i] = mul(&pr, &r);
-                self.positions[i] = [pp[0] + d[0], pp[1] + d[1], pp[2] + d[2]];
+                self.rotations[i] = pr * r;
+                self.positions[i] = self.positions[p] + pr * t;
             }
         }
     }
@@ -130,8 +127,8 @@ mod tests {
         let s = chain();
         let mut fk = ForwardKinematics::new(&s);
         let p = fk.pose(&s, &[3.0, 4.0, 5.0, 0.0, 0.0, 0.0, 0.0]);
-        assert_eq!(p[0], [3.0, 4.0, 5.0]);
+        assert_eq!(p[0], DVec3::new(3.0, 4.0, 5.0));
         let rest = fk.rest(&s);
-        assert_eq!(rest[2], [3.0, 0.0, 0.0]);
+        assert_eq!(rest[2], DVec3::new(3.0, 0.0, 0.0));
     }
 }

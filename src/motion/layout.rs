@@ -10,8 +10,10 @@
 //! The new root's offset is zero: its place is carried entirely by its position channels, which
 //! reads the same whether an importer adds or replaces the root offset.
 
+use glam::{DMat3, DVec3};
+
+use super::euler::{rotation_channels, to_euler};
 use super::fk::local_transform;
-use super::rotation::{IDENTITY, Mat3, apply, mul, to_euler};
 use super::{Channel, Joint, Motion, Skeleton};
 
 /// Position channels that move by at most this much (in the file's unit) count as constant.
@@ -82,10 +84,10 @@ pub fn has_foldable_root(m: &Motion) -> bool {
     let root = &s.joints()[0];
     if m.frames() < 2 {
         let (r, t) = match m.frames() {
-            0 => (IDENTITY, root.offset),
+            0 => (DMat3::IDENTITY, DVec3::from(root.offset)),
             _ => local_transform(root, &m.frame(0)[..root.channels.len()]),
         };
-        return r == IDENTITY && t == [0.0; 3];
+        return r == DMat3::IDENTITY && t == DVec3::ZERO;
     }
     (0..root.channels.len()).all(|k| channel_is_constant(m, s.first_channel(0) + k).0)
 }
@@ -149,7 +151,7 @@ pub fn to_output_layout(m: &Motion) -> Result<Motion, LayoutError> {
     }
     let skeleton = Skeleton::new(joints).expect("conversion keeps a valid hierarchy");
 
-    let static_root: Option<(Mat3, [f64; 3])> = if fold && m.frames() > 0 {
+    let static_root: Option<(DMat3, DVec3)> = if fold && m.frames() > 0 {
         let f = m.frame(0);
         let r = &src.joints()[0];
         Some(local_transform(r, &f[..r.channels.len()]))
@@ -187,30 +189,19 @@ pub fn to_output_layout(m: &Motion) -> Result<Motion, LayoutError> {
             let same_order = same_order[i];
             let copied: Option<[f64; 3]> = same_order.then(|| {
                 let mut a = [0.0; 3];
-                let mut k = 0;
-                for (c, v) in j.channels.iter().zip(vals) {
-                    if c.is_rotation() {
-                        a[k] = *v;
-                        k += 1;
-                    }
+                for (k, (_, v)) in rotation_channels(&j.channels, vals.iter().copied()).enumerate()
+                {
+                    a[k] = v;
                 }
                 a
             });
             if i == new_root {
                 let (r, t) = local_transform(j, vals);
                 let (r, t, changed) = match &static_root {
-                    Some((pr, pt)) => {
-                        let d = apply(pr, &t);
-                        let identity = *pr == IDENTITY;
-                        (
-                            mul(pr, &r),
-                            [pt[0] + d[0], pt[1] + d[1], pt[2] + d[2]],
-                            !identity,
-                        )
-                    }
+                    Some((pr, pt)) => (*pr * r, *pt + *pr * t, *pr != DMat3::IDENTITY),
                     None => (r, t, false),
                 };
-                values.extend_from_slice(&t);
+                values.extend_from_slice(&t.to_array());
                 match copied {
                     Some(a) if !changed => values.extend_from_slice(&a),
                     _ => values.extend_from_slice(&to_euler(order, &r)),

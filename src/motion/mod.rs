@@ -3,7 +3,8 @@
 //!
 //! Submodules: [`bvh`] reads and writes BVH text, [`layout`] converts any source layout into the
 //! common output layout of `docs/architecture.md` §1, [`fk`] runs forward kinematics,
-//! [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
+//! [`euler`] converts rotation channels and Euler angles to and from glam rotations,
+//! [`units`] names length units and up axes, [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
 //! joint-name map, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
 //! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads.
 //!
@@ -13,13 +14,38 @@
 
 pub mod body;
 pub mod bvh;
+pub mod euler;
 pub mod fk;
 pub mod layout;
 pub mod roles;
-pub mod rotation;
+pub mod units;
 
-pub use body::{BodySpace, BodyTrack, Unit, UnitError, UpAxis, wrist_track};
+pub use body::{BodySpace, BodyTrack, WristTrack, wrist_track};
 pub use roles::{ArmRoles, JointMap, JointRoles, RoleError};
+pub use units::{Unit, UnitError, UpAxis};
+
+/// Which hand performs a stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Hand {
+    /// The left hand.
+    Left,
+    /// The right hand.
+    Right,
+    /// Both hands together.
+    Both,
+}
+
+impl Hand {
+    /// The lowercase name used in CSV and JSON: `left`, `right` or `both`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Hand::Left => "left",
+            Hand::Right => "right",
+            Hand::Both => "both",
+        }
+    }
+}
 
 /// One animation channel of a joint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -304,6 +330,15 @@ impl Skeleton {
     /// Index of node `i`'s first value in a frame row.
     pub fn first_channel(&self, i: usize) -> usize {
         self.first_channel[i]
+    }
+
+    /// Node `i`'s values in a frame row, one per channel.
+    ///
+    /// # Panics
+    /// If `frame` is shorter than the skeleton's channel count.
+    pub fn frame_values<'a, T>(&self, i: usize, frame: &'a [T]) -> &'a [T] {
+        let first = self.first_channel[i];
+        &frame[first..first + self.joints[i].channels.len()]
     }
 
     /// The joint named `name` (exact match), if any.

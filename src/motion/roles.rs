@@ -10,7 +10,7 @@
 //! found the BVH root is used, as `docs/architecture.md` §1 specifies.
 
 use super::Skeleton;
-use super::body::{Unit, UpAxis};
+use super::units::{Unit, UpAxis};
 
 /// The joints of one arm.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -19,29 +19,7 @@ pub use annotation::{
 pub use auto::{AutoStrokeSettings, SettingsError, auto_strokes};
 pub use wrist_csv::{WristCsvError, WristCsvErrorKind, parse_wrist_csv};
 
-/// Which hand performs a stroke.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Hand {
-    /// The left hand.
-    Left,
-    /// The right hand.
-    Right,
-    /// Both hands together.
-    Both,
-}
-
-/// Wrist positions of both hands, one sample per motion frame: metres, body frame (relative to
-/// the pelvis), Y up.
-#[derive(Debug, Clone, PartialEq)]
-pub struct WristTrack {
-    /// Samples per second.
-    pub fps: f64,
-    /// Left wrist position per frame.
-    pub left: Vec<[f64; 3]>,
-    /// Right wrist position per frame.
-    pub right: Vec<[f64; 3]>,
-}
+pub use crate::motion::{Hand, WristTrack};
 
 /// One stroke, in seconds on its recording's time base.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,17 +30,6 @@ pub struct StrokeInterval {
     pub end_s: f64,
     /// The hand (or hands) that move.
     pub hand: Hand,
-}
-
-impl Hand {
-    /// The lowercase name used in CSV and JSON: `left`, `right` or `both`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Hand::Left => "left",
-            Hand::Right => "right",
-            Hand::Both => "both",
-        }
-    }
 }
 
 /// Strokes as CSV `start_s,end_s,hand` with a header row, one stroke per line, times in seconds

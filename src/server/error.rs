@@ -165,7 +165,7 @@ impl ApiError {
             }
             // Bytes in a request are never read from a file, so an unreadable file is the
             // service's own failure.
-            Self::Internal(_) | Self::Pipeline(P::Internal(_) | P::Audio(A::Unreadable(_))) => {
+            Self::Internal(_) | Self::Pipeline(P::Internal { .. } | P::Audio(A::Unreadable(_))) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal_error")
             }
             Self::Overloaded => (StatusCode::SERVICE_UNAVAILABLE, "overloaded"),
@@ -356,7 +356,10 @@ mod tests {
                 found: "a".into(),
                 known: "b".into(),
             }),
-            ApiError::Pipeline(PipelineError::Internal("x".into())),
+            ApiError::Pipeline(PipelineError::Internal {
+                context: "x",
+                source: "y".into(),
+            }),
             ApiError::InvalidParameter {
                 name: "n".into(),
                 message: "m".into(),

@@ -1,0 +1,29 @@
+//! Content identifiers: the `sha256:` + lowercase hex form that database ids, model ids and
+//! source checksums share.
+
+use std::fmt::Write as _;
+
+use sha2::Digest as _;
+
+/// `sha256:` followed by the 64 lowercase hex digits of the bytes' SHA-256.
+pub fn sha256_id(bytes: &[u8]) -> String {
+    let digest = sha2::Sha256::digest(bytes);
+    let mut id = String::with_capacity(7 + 64);
+    id.push_str("sha256:");
+    for b in digest.iter() {
+        // Writing to a String cannot fail.
+        let _ = write!(id, "{b:02x}");
+    }
+    id
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_id_of_nothing_is_the_well_known_empty_digest() {
+        assert_eq!(
+            super::sha256_id(b""),
+            "sha256:e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+    }
+}
