@@ -13,6 +13,9 @@
 // Input plumbing: CSV records that know where each field is, for every CSV reader.
 pub(crate) mod csv_records;
 
+// Shared: `sha256:` content ids (database, model, sources).
+pub mod digest;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 
