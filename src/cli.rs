@@ -489,7 +489,8 @@ fn serve(args: crate::server::ServeArgs) -> Result<(), Failure> {
     use crate::server::RunError;
     let runtime = tokio::runtime::Runtime::new().map_err(Failure::internal)?;
     let (db, model) = (args.db.clone(), args.model.clone());
-    match runtime.block_on(crate::server::run(args, move || load_engine(&db, &model))) {
+    let load = move |lanes| load_engine(&db, &model, lanes);
+    match runtime.block_on(crate::server::run(args, load)) {
         Ok(()) => Ok(()),
         Err(e @ (RunError::Config(_) | RunError::Bind { .. } | RunError::Load(_))) => {
             Err(Failure::input(e))
@@ -498,12 +499,15 @@ fn serve(args: crate::server::ServeArgs) -> Result<(), Failure> {
     }
 }
 
-/// The engine `serve` runs, loaded once from the database and model files.
+/// The engine `serve` runs, loaded once from the database and model files, on the server's lanes.
 fn load_engine(
     db: &Path,
     model: &Path,
+    lanes: crate::lanes::LaneSizes,
 ) -> anyhow::Result<std::sync::Arc<dyn crate::pipeline::GestureService>> {
-    Ok(std::sync::Arc::new(Engine::load(db, model)?))
+    Ok(std::sync::Arc::new(
+        Engine::load(db, model)?.with_lanes(lanes)?,
+    ))
 }
 
 fn pitch(args: &PitchArgs) -> Result<(), Failure> {

@@ -49,6 +49,9 @@ pub mod synth;
 // Output: the Schedule JSON.
 pub mod schedule;
 
+// The engine's threads: a bounded set of rayon pools, one per concurrent call.
+pub mod lanes;
+
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
 

@@ -13,6 +13,7 @@ use glam::DQuat;
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
 use crate::db::{DbError, GestureDb};
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
+use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, Matcher, Query, RankIndex, StrokeColumns, TransitionNeed};
 use crate::model::{Model, ModelKind};
 use crate::motion::{Motion, bvh, rotation};
@@ -208,6 +209,13 @@ pub enum LoadError {
         /// What is wrong with it.
         message: String,
     },
+    /// The operating system refused the engine's threads.
+    #[error("cannot start the engine's threads: {source}")]
+    Threads {
+        /// Why.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     /// The database lacks what synthesis needs: arms in the skeleton, a matching rest pose, or
     /// stroke motion for every gesture.
     #[error("gesture database {path}: {message}")]
@@ -234,6 +242,8 @@ pub struct Engine<D: AsRef<[u8]>> {
     /// Rotation channel axes of every node (empty for end sites and channel-less joints).
     rotation_axes: Vec<Vec<usize>>,
     known: [bool; 5],
+    /// Where every call runs: one lane per concurrent call, a bounded number of threads each.
+    lanes: Lanes,
 }
 
 impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
@@ -340,7 +350,24 @@ impl<D: AsRef<[u8]>> Engine<D> {
             rig,
             rotation_axes,
             known,
+            lanes: Lanes::new(LaneSizes::all_cores())
+                .map_err(|source| LoadError::Threads { source })?,
         })
+    }
+
+    /// The same engine on `sizes` of lanes: `lanes` calls at once, `threads_per_lane` threads
+    /// each (by default one lane over every core).
+    ///
+    /// # Errors
+    /// [`LoadError::Threads`] when the threads cannot be started.
+    pub fn with_lanes(self, sizes: LaneSizes) -> Result<Self, LoadError> {
+        let lanes = Lanes::new(sizes).map_err(|source| LoadError::Threads { source })?;
+        Ok(Self { lanes, ..self })
+    }
+
+    /// The lanes calls run on.
+    pub fn lane_sizes(&self) -> LaneSizes {
+        self.lanes.sizes()
     }
 
     /// The gesture table.
@@ -361,7 +388,14 @@ impl<D: AsRef<[u8]>> Engine<D> {
         &self,
         clip: &Clip,
         request: &GenerateRequest,
-    ) -> Result<(Schedule, Motion), PipelineError> {
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Every stage's parallel work stays on one of the engine's lanes.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.run(clip, request));
+        }
         request.validate()?;
         let meta = self.db.meta();
         let speaker = match &request.speaker {
@@ -844,6 +878,10 @@ impl GestureService for Engine<memmap2::Mmap> {
         request: &GenerateRequest,
         want_bvh: bool,
     ) -> Result<Generated, PipelineError> {
+        // Decoding, the pipeline and the BVH writer all run on one lane.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.generate(audio, request, want_bvh));
+        }
         // Settings first, so a bad parameter is reported before the audio is decoded.
         request.validate()?;
         let clip = crate::audio::decode(
@@ -876,7 +914,7 @@ impl GestureService for Engine<memmap2::Mmap> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        bvh::write(&motion).ok()
+        self.lanes.run(|| bvh::write(&motion).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {

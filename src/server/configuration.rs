@@ -2,8 +2,8 @@
 //! `EXPRESSGESTURE_<FLAG>` environment variable, validated once into [`Settings`].
 //!
 //! The flags are what was typed ([`ServeArgs`]); [`Settings`] is the checked form the server is
-//! built from, with defaults resolved (workers = cores, queue = 4 × workers). Its `Display` is the
-//! start-up log line and never shows the API key.
+//! built from, with defaults resolved (workers = cores, engine threads = cores / workers, queue =
+//! 4 × workers). Its `Display` is the start-up log line and never shows the API key.
 
 use std::fmt;
 use std::net::SocketAddr;
@@ -11,6 +11,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use axum::http::HeaderValue;
+
+use crate::lanes::{LaneSizes, available_cores};
 
 /// The `serve` subcommand's flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -28,9 +30,13 @@ pub struct ServeArgs {
         default_value = "models/prior.json"
     )]
     pub model: PathBuf,
-    /// Engine worker threads [default: one per core].
+    /// Requests processed at once [default: one per core].
     #[arg(long, env = "EXPRESSGESTURE_WORKERS")]
     pub workers: Option<usize>,
+    /// Threads each request's engine work may use [default: cores / workers, at least 1; keep
+    /// workers × engine threads ≤ cores].
+    #[arg(long, env = "EXPRESSGESTURE_ENGINE_THREADS")]
+    pub engine_threads: Option<usize>,
     /// Requests allowed to wait for a worker [default: 4 × workers].
     #[arg(long, env = "EXPRESSGESTURE_QUEUE")]
     pub queue: Option<usize>,
@@ -59,6 +65,7 @@ impl Default for ServeArgs {
             db: PathBuf::from("db/default.egdb"),
             model: PathBuf::from("models/prior.json"),
             workers: None,
+            engine_threads: None,
             queue: None,
             max_body_mib: 64,
             max_audio_s: 600.0,
@@ -99,8 +106,10 @@ pub struct Settings {
     pub db: PathBuf,
     /// The model file (as above).
     pub model: PathBuf,
-    /// Engine worker threads (≥ 1).
+    /// Requests processed at once (≥ 1).
     pub workers: usize,
+    /// Threads each request's engine work may use (≥ 1).
+    pub engine_threads: usize,
     /// Requests allowed to wait for a worker.
     pub queue: usize,
     /// Largest request body, bytes.
@@ -116,16 +125,37 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// The engine's lanes: one per worker, `engine_threads` threads each.
+    pub fn lane_sizes(&self) -> LaneSizes {
+        LaneSizes {
+            lanes: self.workers,
+            threads_per_lane: self.engine_threads,
+        }
+    }
+
+    /// True when the configuration asks for more busy threads than there are cores (allowed, but
+    /// then requests slow each other down).
+    pub fn oversubscribes_cores(&self) -> bool {
+        self.workers * self.engine_threads > available_cores()
+    }
+
     /// Checks the flags and resolves the defaults.
     ///
     /// # Errors
     /// [`ConfigError`] naming the first flag that cannot be used.
     pub fn from_args(args: &ServeArgs) -> Result<Self, ConfigError> {
         let err = |flag, message: String| ConfigError { flag, message };
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let cores = available_cores();
         let workers = args.workers.unwrap_or(cores);
         if !(1..=1024).contains(&workers) {
             return Err(err("--workers", format!("must be 1–1024, got {workers}")));
+        }
+        let engine_threads = args.engine_threads.unwrap_or((cores / workers).max(1));
+        if !(1..=1024).contains(&engine_threads) {
+            return Err(err(
+                "--engine-threads",
+                format!("must be 1–1024, got {engine_threads}"),
+            ));
         }
         let queue = args.queue.unwrap_or(4 * workers);
         if queue > 65_536 {
@@ -168,6 +198,7 @@ impl Settings {
             db: args.db.clone(),
             model: args.model.clone(),
             workers,
+            engine_threads,
             queue,
             max_body_bytes,
             max_audio_s: args.max_audio_s,
@@ -232,12 +263,13 @@ impl fmt::Display for Settings {
         };
         write!(
             f,
-            "addr={} db={} model={} workers={} queue={} max_body_mib={} max_audio_s={} \
-             deadline_s={} api_key={} cors_origin={}",
+            "addr={} db={} model={} workers={} engine_threads={} queue={} max_body_mib={} \
+             max_audio_s={} deadline_s={} api_key={} cors_origin={}",
             self.addr,
             self.db.display(),
             self.model.display(),
             self.workers,
+            self.engine_threads,
             self.queue,
             self.max_body_bytes / (1024 * 1024),
             self.max_audio_s,
@@ -259,11 +291,51 @@ mod tests {
     #[test]
     fn defaults_resolve_to_one_worker_per_core_and_four_times_that_queue() {
         let settings = Settings::from_args(&ServeArgs::default()).unwrap();
-        assert!(settings.workers >= 1);
+        assert_eq!(settings.workers, available_cores());
+        assert_eq!(settings.engine_threads, 1);
+        assert!(!settings.oversubscribes_cores());
         assert_eq!(settings.queue, 4 * settings.workers);
         assert_eq!(settings.max_body_bytes, 64 << 20);
         assert_eq!(settings.deadline, Duration::from_secs(60));
         assert_eq!(settings.cors, CorsOrigins::None);
+    }
+
+    #[test]
+    fn engine_threads_share_the_cores_among_the_workers() {
+        let cores = available_cores();
+        let one_worker = ServeArgs {
+            workers: Some(1),
+            ..ServeArgs::default()
+        };
+        let settings = Settings::from_args(&one_worker).unwrap();
+        assert_eq!(settings.engine_threads, cores);
+        assert_eq!(
+            settings.lane_sizes(),
+            LaneSizes {
+                lanes: 1,
+                threads_per_lane: cores
+            }
+        );
+        let more_workers_than_cores = ServeArgs {
+            workers: Some(cores + 1),
+            ..ServeArgs::default()
+        };
+        let settings = Settings::from_args(&more_workers_than_cores).unwrap();
+        assert_eq!(settings.engine_threads, 1);
+        assert!(settings.oversubscribes_cores());
+        let explicit = ServeArgs {
+            workers: Some(1),
+            engine_threads: Some(cores + 1),
+            ..ServeArgs::default()
+        };
+        let settings = Settings::from_args(&explicit).unwrap();
+        assert_eq!(settings.engine_threads, cores + 1);
+        assert!(settings.oversubscribes_cores());
+        assert!(
+            settings
+                .to_string()
+                .contains(&format!("engine_threads={}", cores + 1))
+        );
     }
 
     #[test]
@@ -288,6 +360,13 @@ mod tests {
                     ..ServeArgs::default()
                 },
                 "--workers",
+            ),
+            (
+                ServeArgs {
+                    engine_threads: Some(0),
+                    ..ServeArgs::default()
+                },
+                "--engine-threads",
             ),
             (
                 ServeArgs {

@@ -32,6 +32,7 @@ use super::error::{self, ApiError};
 use super::pool::{WorkerPool, panic_message};
 use super::routes::ROUTES;
 use super::{auth, telemetry};
+use crate::lanes::LaneSizes;
 use crate::pipeline::GestureService;
 
 /// What every handler shares: settings, the pool, the engine once loaded, and the shutdown state.
@@ -303,8 +304,8 @@ pub enum RunError {
     Serve(String),
 }
 
-/// The `serve` subcommand: validates `args`, binds, loads the engine with `load` on a blocking
-/// thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
+/// The `serve` subcommand: validates `args`, binds, loads the engine with `load` (given the lanes
+/// the settings size: one per worker) on a blocking thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
 /// SIGTERM/SIGINT and returns once in-flight requests have finished.
 ///
 /// # Errors
@@ -312,10 +313,17 @@ pub enum RunError {
 /// failure while serving.
 pub async fn run<L>(args: ServeArgs, load: L) -> Result<(), RunError>
 where
-    L: FnOnce() -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
+    L: FnOnce(LaneSizes) -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
 {
     let settings = Settings::from_args(&args)?;
     eprintln!("expressgesture serve: {settings}");
+    if settings.oversubscribes_cores() {
+        tracing::warn!(
+            cores = crate::lanes::available_cores(),
+            "workers × engine threads exceed the cores: requests will slow each other down"
+        );
+    }
+    let lanes = settings.lane_sizes();
     let app = Application::build(AppState::new(settings))
         .await
         .map_err(|source| RunError::Bind {
@@ -335,7 +343,7 @@ where
             state.begin_shutdown();
         })
     };
-    let loaded = match tokio::task::spawn_blocking(load).await {
+    let loaded = match tokio::task::spawn_blocking(move || load(lanes)).await {
         Ok(result) => result.map_err(RunError::Load),
         Err(join) => Err(RunError::Load(anyhow::anyhow!(
             "loading the engine panicked: {join}"

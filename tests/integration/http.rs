@@ -941,7 +941,7 @@ fn serve_test_engine_until_sigterm() {
     use clap::Parser;
     let args = Cli::parse_from(["serve"]).serve;
     let runtime = tokio::runtime::Runtime::new().unwrap();
-    let result = runtime.block_on(expressgesture::server::run(args, || Ok(engine())));
+    let result = runtime.block_on(expressgesture::server::run(args, |_| Ok(engine())));
     result.unwrap();
 }
 
