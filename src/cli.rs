@@ -4,7 +4,7 @@
 //! stdout or written atomically to `-o`.
 
 use std::fmt::Write as _;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -13,6 +13,8 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use crate::audio::{self, Clip, DecodeLimits};
+use crate::builtin::{BUILTIN, Source};
+use crate::csv_records::{Records, SyntaxError};
 use crate::gemaps::{self, FeatureSet, SampleRange};
 use crate::matching::MatchMode;
 use crate::motion;
@@ -66,6 +68,8 @@ enum DbCommand {
     Inspect(DbInspectArgs),
     /// Full integrity check (every checksum); exit 2 naming the failure.
     Verify(DbVerifyArgs),
+    /// The standard rig (Mixamo names, T-pose, fingers) as BVH, in centimetres.
+    Rig(DbRigArgs),
 }
 
 #[derive(Debug, Args)]
@@ -106,8 +110,8 @@ struct DbBuildArgs {
 
 #[derive(Debug, Args)]
 struct DbInspectArgs {
-    /// The table file.
-    file: PathBuf,
+    /// The table file, or @builtin for the one compiled in.
+    file: Source,
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
@@ -117,15 +121,26 @@ struct DbInspectArgs {
 }
 
 #[derive(Debug, Args)]
-struct DbVerifyArgs {
-    /// The table file.
-    file: PathBuf,
+struct DbRigArgs {
+    /// Write the BVH here (atomically) instead of stdout.
+    #[arg(short, long, value_name = "OUT.bvh")]
+    output: Option<PathBuf>,
 }
+
+#[derive(Debug, Args)]
+struct DbVerifyArgs {
+    /// The table file, or @builtin for the one compiled in.
+    file: Source,
+}
+
+/// The audio argument that means standard input.
+const STDIN: &str = "-";
 
 /// An audio file argument with its decoding limit.
 #[derive(Debug, Args)]
 struct AudioInput {
-    /// Speech recording (WAV: PCM 8/16/24/32-bit or 32-bit float, any channels, ≥ 8 kHz).
+    /// Speech recording, or - for standard input: WAV (PCM 8/16/24/32-bit or 32-bit float),
+    /// FLAC, MP3 or Ogg Vorbis, recognised by content; any channels, ≥ 8 kHz.
     audio: PathBuf,
     /// Refuse recordings longer than this, in seconds.
     #[arg(long, default_value_t = 600.0, value_parser = positive_seconds)]
@@ -268,12 +283,12 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
-    /// The gesture database.
-    #[arg(long, default_value = "db/default.egdb")]
-    db: PathBuf,
-    /// The speech→parameter model.
-    #[arg(long, default_value = "models/prior.json")]
-    model: PathBuf,
+    /// The gesture database file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
+    db: Source,
+    /// The speech→parameter model file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_MODEL", default_value = BUILTIN, value_name = "FILE")]
+    model: Source,
     #[command(flatten)]
     tuning: TuningArgs,
 }
@@ -290,7 +305,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model = engine.model().description.as_str(),
         kind = ?engine.model().kind,
         "model {}",
-        args.model.display()
+        args.model
     );
     let clip = clip?;
     let (schedule, motion) = engine.run(&clip, &request).map_err(|e| match e {
@@ -476,6 +491,13 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Db(DbCommand::Build(args)) => db_build(&args),
         Command::Db(DbCommand::Inspect(args)) => db_inspect(&args),
         Command::Db(DbCommand::Verify(args)) => db_verify(&args),
+        Command::Db(DbCommand::Rig(args)) => {
+            let t_pose = crate::motion::rig::t_pose(1.0 / 30.0);
+            write_output(
+                args.output.as_deref(),
+                crate::motion::bvh::write_as_read(&t_pose).as_bytes(),
+            )
+        }
         Command::Features(args) => features(&args),
         Command::Serve(args) => serve(args),
         Command::Probe { url } if crate::server::probe_blocking(&url) => Ok(()),
@@ -501,8 +523,8 @@ fn serve(args: crate::server::ServeArgs) -> Result<(), Failure> {
 
 /// The engine `serve` runs, loaded once from the database and model files, on the server's lanes.
 fn load_engine(
-    db: &Path,
-    model: &Path,
+    db: &Source,
+    model: &Source,
     lanes: crate::lanes::LaneSizes,
 ) -> anyhow::Result<std::sync::Arc<dyn crate::pipeline::GestureService>> {
     Ok(std::sync::Arc::new(
@@ -626,42 +648,49 @@ fn read_segments(
     let bad = |line: usize, msg: String| {
         Failure::Input(anyhow::anyhow!("{} line {line}: {msg}", path.display()))
     };
-    // A byte-order mark (spreadsheets' "CSV UTF-8") is not part of the header.
-    let mut lines = text
-        .strip_prefix('\u{feff}')
-        .unwrap_or(&text)
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((h, header)) = lines.next() else {
+    let mut records = Records::new(&text);
+    let syntax = |e: SyntaxError| {
+        let (line, column) = e.place();
+        bad(line, format!("column {column}: {e}"))
+    };
+    let Some(header) = records.next_filled_record().transpose().map_err(syntax)? else {
         return Err(bad(1, "empty file; expected a header `start,end`".into()));
     };
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let h = header[0].line;
+    let cols: Vec<&str> = header.iter().map(|f| f.text.trim()).collect();
     if !matches!(cols.as_slice(), ["start", "end"] | ["start_s", "end_s"]) {
         return Err(bad(
-            h + 1,
-            format!("header {header:?} must be `start,end` or `start_s,end_s`"),
+            h,
+            format!(
+                "header {:?} must be `start,end` or `start_s,end_s`",
+                cols.join(",")
+            ),
         ));
     }
+    let names = [cols[0].to_owned(), cols[1].to_owned()];
     let rate = f64::from(gemaps::SAMPLE_RATE_HZ);
     let duration_s = n_samples as f64 / rate;
     let mut out = Vec::new();
-    for (i, line) in lines {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    while let Some(fields) = records.next_filled_record().transpose().map_err(syntax)? {
+        let line = fields[0].line;
         if fields.len() != 2 {
             return Err(bad(
-                i + 1,
+                line,
                 format!("expected 2 columns, found {}", fields.len()),
             ));
         }
         let mut v = [0.0f64; 2];
-        for (c, (field, slot)) in fields.iter().zip(&mut v).enumerate() {
-            *slot = match field.parse::<f64>() {
+        for (c, ((field, name), slot)) in fields.iter().zip(&names).zip(&mut v).enumerate() {
+            let text = field.text.trim();
+            *slot = match text.parse::<f64>() {
                 Ok(x) if x.is_finite() => x,
                 _ => {
                     return Err(bad(
-                        i + 1,
-                        format!("column {}: {field:?} is not a number of seconds", c + 1),
+                        line,
+                        format!(
+                            "column {}: {name}: expected a number of seconds, found {text:?}",
+                            c + 1
+                        ),
                     ));
                 }
             };
@@ -670,7 +699,7 @@ fn read_segments(
         // Half a sample of slack: an end written as the clip's duration is inside the clip.
         if start < 0.0 || end <= start || end > duration_s + 0.5 / rate {
             return Err(bad(
-                i + 1,
+                line,
                 format!(
                     "segment [{start}, {end}] s is not inside the clip (0–{duration_s} s) or is empty"
                 ),
@@ -678,13 +707,17 @@ fn read_segments(
         }
         let Some(mut range) = SampleRange::from_seconds(start, end) else {
             return Err(bad(
-                i + 1,
+                line,
                 format!("segment [{start}, {end}] s is not valid"),
             ));
         };
         range.end = range.end.min(n_samples);
         range.start = range.start.min(range.end);
-        out.push((fields[0].to_owned(), fields[1].to_owned(), range));
+        out.push((
+            fields[0].text.trim().to_owned(),
+            fields[1].text.trim().to_owned(),
+            range,
+        ));
     }
     if out.is_empty() {
         return Err(bad(h + 1, "no segments after the header".into()));
@@ -707,9 +740,18 @@ pub fn load_clip(path: &Path, max_audio_s: f64) -> Result<Clip, Failure> {
     let limits = DecodeLimits {
         max_duration_s: max_audio_s,
     };
-    let clip = audio::decode_file(path, &limits)
-        .with_context(|| format!("{}", path.display()))
-        .map_err(Failure::Input)?;
+    let clip = if path == Path::new(STDIN) {
+        let mut bytes = Vec::new();
+        std::io::stdin()
+            .lock()
+            .read_to_end(&mut bytes)
+            .context("cannot read the audio from standard input")
+            .map_err(Failure::Input)?;
+        audio::decode(&bytes, &limits).context("standard input")
+    } else {
+        audio::decode_file(path, &limits).with_context(|| format!("{}", path.display()))
+    }
+    .map_err(Failure::Input)?;
     tracing::info!(
         path = %path.display(),
         duration_s = clip.duration_s(),
@@ -811,9 +853,9 @@ fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn open_db(path: &Path) -> Result<crate::db::GestureDb<memmap2::Mmap>, Failure> {
-    crate::db::open_mmap(path)
-        .with_context(|| path.display().to_string())
+fn open_db(source: &Source) -> Result<crate::db::GestureDb<crate::db::TableBytes>, Failure> {
+    crate::db::open_source(source)
+        .with_context(|| source.to_string())
         .map_err(Failure::Input)
 }
 
@@ -823,7 +865,7 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
         (0..db.len())
             .map(|i| db.gesture(i))
             .collect::<Result<Vec<_>, _>>()
-            .with_context(|| args.file.display().to_string())
+            .with_context(|| args.file.to_string())
             .map_err(Failure::Input)?
     } else {
         Vec::new()
@@ -847,7 +889,7 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
         return write_json(None, &value);
     }
     let mut out = String::new();
-    let _ = writeln!(out, "{}", args.file.display());
+    let _ = writeln!(out, "{}", args.file);
     let _ = writeln!(out, "  id          {}", db.content_id());
     let _ = writeln!(out, "  format      version {}", summary.format_version);
     let _ = writeln!(
@@ -918,11 +960,11 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
 fn db_verify(args: &DbVerifyArgs) -> Result<(), Failure> {
     let db = open_db(&args.file)?;
     db.verify()
-        .with_context(|| args.file.display().to_string())
+        .with_context(|| args.file.to_string())
         .map_err(Failure::Input)?;
     let out = format!(
         "ok: {}: {} gestures, format version {}, every section checksum matches\n",
-        args.file.display(),
+        args.file,
         db.len(),
         crate::db::FORMAT_VERSION
     );

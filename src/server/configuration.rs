@@ -7,11 +7,11 @@
 
 use std::fmt;
 use std::net::SocketAddr;
-use std::path::PathBuf;
 use std::time::Duration;
 
 use axum::http::HeaderValue;
 
+use crate::builtin::{BUILTIN, Source};
 use crate::lanes::{LaneSizes, available_cores};
 
 /// The `serve` subcommand's flags.
@@ -20,16 +20,12 @@ pub struct ServeArgs {
     /// Address to listen on (HOST:PORT).
     #[arg(long, env = "EXPRESSGESTURE_ADDR", default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
-    /// The gesture database file.
-    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = "db/default.egdb")]
-    pub db: PathBuf,
-    /// The speech→parameter model file.
-    #[arg(
-        long,
-        env = "EXPRESSGESTURE_MODEL",
-        default_value = "models/prior.json"
-    )]
-    pub model: PathBuf,
+    /// The gesture database file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
+    pub db: Source,
+    /// The speech→parameter model file, or @builtin for the one compiled in.
+    #[arg(long, env = "EXPRESSGESTURE_MODEL", default_value = BUILTIN, value_name = "FILE")]
+    pub model: Source,
     /// Requests processed at once [default: one per core].
     #[arg(long, env = "EXPRESSGESTURE_WORKERS")]
     pub workers: Option<usize>,
@@ -62,8 +58,8 @@ impl Default for ServeArgs {
     fn default() -> Self {
         Self {
             addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            db: PathBuf::from("db/default.egdb"),
-            model: PathBuf::from("models/prior.json"),
+            db: Source::BuiltIn,
+            model: Source::BuiltIn,
             workers: None,
             engine_threads: None,
             queue: None,
@@ -102,10 +98,10 @@ pub struct ConfigError {
 pub struct Settings {
     /// Address to listen on.
     pub addr: SocketAddr,
-    /// The gesture database file (for the start-up line; the engine is loaded by the caller).
-    pub db: PathBuf,
-    /// The model file (as above).
-    pub model: PathBuf,
+    /// The gesture database (for the start-up line; the engine is loaded by the caller).
+    pub db: Source,
+    /// The model (as above).
+    pub model: Source,
     /// Requests processed at once (≥ 1).
     pub workers: usize,
     /// Threads each request's engine work may use (≥ 1).
@@ -266,8 +262,8 @@ impl fmt::Display for Settings {
             "addr={} db={} model={} workers={} engine_threads={} queue={} max_body_mib={} \
              max_audio_s={} deadline_s={} api_key={} cors_origin={}",
             self.addr,
-            self.db.display(),
-            self.model.display(),
+            self.db,
+            self.model,
             self.workers,
             self.engine_threads,
             self.queue,

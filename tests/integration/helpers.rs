@@ -67,8 +67,8 @@ pub fn stderr_last_line(output: &Output) -> String {
 // The real engine
 
 /// The engine on the shipped database and model, as `generate` and `serve` load it by default.
-pub fn real_engine() -> Engine<memmap2::Mmap> {
-    Engine::load(&repo("db/default.egdb"), &repo("models/prior.json"))
+pub fn real_engine() -> Engine<expressgesture::db::TableBytes> {
+    Engine::load(repo("db/default.egdb"), repo("models/prior.json"))
         .expect("the shipped database and model load")
 }
 
