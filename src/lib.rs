@@ -58,6 +58,9 @@ pub mod schedule;
 // The default database and model compiled into the binary; where a command takes them from.
 pub mod builtin;
 
+// The engine's threads: a bounded set of rayon pools, one per concurrent call.
+pub mod lanes;
+
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
 

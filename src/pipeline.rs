@@ -13,6 +13,7 @@ use crate::builtin::{self, Source};
 use crate::db::{DbError, GestureDb, TableBytes};
 use crate::digest::sha256_id;
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
+use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
 use crate::motion::{Motion, bvh};
@@ -242,6 +243,13 @@ pub enum LoadError {
         /// What is wrong with it.
         message: String,
     },
+    /// The operating system refused the engine's threads.
+    #[error("cannot start the engine's threads: {source}")]
+    Threads {
+        /// Why.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     /// The database lacks what synthesis needs: arms in the skeleton, a matching rest pose, or
     /// stroke motion for every gesture.
     #[error("gesture database {path}: {message}")]
@@ -268,6 +276,8 @@ pub struct Engine<D: AsRef<[u8]>> {
     /// What every Schedule says about the database and the model.
     database_info: DatabaseInfo,
     model_info: ModelInfo,
+    /// Where every call runs: one lane per concurrent call, a bounded number of threads each.
+    lanes: Lanes,
 }
 
 impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
@@ -295,7 +305,10 @@ impl Engine<TableBytes> {
         db.verify().map_err(db_error)?;
         let model_file;
         let (model_bytes, name): (&[u8], String) = match &model_source {
-            Source::BuiltIn => (builtin::model_bytes(), builtin::model_file_name().to_owned()),
+            Source::BuiltIn => (
+                builtin::model_bytes(),
+                builtin::model_file_name().to_owned(),
+            ),
             Source::File(path) => {
                 model_file = std::fs::read(path).map_err(|e| LoadError::Model {
                     path: path.display().to_string(),
@@ -397,7 +410,24 @@ impl<D: AsRef<[u8]>> Engine<D> {
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
             animator,
+            lanes: Lanes::new(LaneSizes::all_cores())
+                .map_err(|source| LoadError::Threads { source })?,
         })
+    }
+
+    /// The same engine on `sizes` of lanes: `lanes` calls at once, `threads_per_lane` threads
+    /// each (by default one lane over every core).
+    ///
+    /// # Errors
+    /// [`LoadError::Threads`] when the threads cannot be started.
+    pub fn with_lanes(self, sizes: LaneSizes) -> Result<Self, LoadError> {
+        let lanes = Lanes::new(sizes).map_err(|source| LoadError::Threads { source })?;
+        Ok(Self { lanes, ..self })
+    }
+
+    /// The lanes calls run on.
+    pub fn lane_sizes(&self) -> LaneSizes {
+        self.lanes.sizes()
     }
 
     /// The gesture table.
@@ -419,7 +449,14 @@ impl<D: AsRef<[u8]>> Engine<D> {
         &self,
         clip: &Clip,
         request: &GenerateRequest,
-    ) -> Result<(Schedule, Motion), PipelineError> {
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Every stage's parallel work stays on one of the engine's lanes.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.run(clip, request));
+        }
         request.validate()?;
         let speaker = self.speaker_id(request.speaker.as_deref())?;
         let duration_s = clip.duration_s();
@@ -588,6 +625,10 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         request: &GenerateRequest,
         want_bvh: bool,
     ) -> Result<Generated, PipelineError> {
+        // Decoding, the pipeline and the BVH writer all run on one lane.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.generate(audio, request, want_bvh));
+        }
         // Settings first, so a bad parameter is reported before the audio is decoded.
         request.validate()?;
         let clip = crate::audio::decode(
@@ -620,7 +661,7 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        bvh::write(&motion).ok()
+        self.lanes.run(|| bvh::write(&motion).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {
