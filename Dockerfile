@@ -14,14 +14,14 @@ RUN --mount=type=cache,target=/src/target \
  && strip target/release/expressgesture \
  && cp target/release/expressgesture /usr/local/bin/expressgesture
 
-# Runtime stage: Debian slim, the binary, the default database and model, a non-root user.
-# No RUN steps here, so the image holds nothing but what is copied in.
+# Runtime stage: Debian slim, the binary and a non-root user. The default database and model are
+# compiled into the binary (`--db @builtin`, `--model @builtin`), so no data files sit beside it;
+# only the database's licence is copied, for the record. No RUN steps here, so the image holds
+# nothing but what is copied in.
 FROM debian:bookworm-slim
 COPY --from=build /usr/local/bin/expressgesture /usr/local/bin/expressgesture
+COPY db/LICENSE-CC-BY-NC-4.0.txt /usr/share/doc/expressgesture/database-LICENSE-CC-BY-NC-4.0.txt
 WORKDIR /srv/expressgesture
-# The defaults `--db db/default.egdb` and `--model models/prior.json` are relative to WORKDIR.
-COPY db/ ./db/
-COPY models/ ./models/
 # A numeric uid needs no passwd entry and cannot be mistaken for root by any runtime.
 USER 10001:10001
 ENV EXPRESSGESTURE_ADDR=0.0.0.0:8080

@@ -20,8 +20,8 @@ info:
     `Retry-After: 1`. The deadline (60 s by default) counts from arrival, queueing included.
 
     When the service runs with an API key, every path needs `Authorization: Bearer <key>` except
-    `/healthz`, `/readyz`, `/metrics` and `/openapi.yaml`, which stay open (so an unknown path
-    answers 401 before 404). On every route an unknown or repeated query parameter is a 400.
+    `/healthz`, `/readyz`, `/metrics`, `/openapi.yaml` and the page (`/` and `/web/…`, which asks
+    for the token itself), which stay open (so an unknown path answers 401 before 404). On every route an unknown or repeated query parameter is a 400.
   license:
     name: see the repository
 servers:
@@ -35,8 +35,15 @@ paths:
       operationId: generateGestures
       summary: Generate gestures for a speech clip
       description: |
-        The body is a WAV file (PCM 8/16/24/32-bit or 32-bit float, any channel count, any
-        sample rate from 8 to 384 kHz), raw or as multipart field `audio`. The query's `format` wins over
+        The body is an audio file, raw or as multipart field `audio`: WAV (PCM 8/16/24/32-bit or
+        32-bit float), FLAC, MP3 or Ogg Vorbis, any channel count, any sample rate from 8 to
+        384 kHz. The format is recognised from the bytes (magic numbers), not from the
+        `Content-Type`: any accepted raw type only says that the body is the file itself, and a
+        type that disagrees with the content (an Ogg file sent as `audio/mpeg`) is decoded as what
+        it is. A recognised but unsupported format (Ogg Opus, AAC, WebM …), a corrupt stream or one
+        cut short of the length its header declares is a 415 `unsupported_audio` naming what was
+        found (e.g. "Ogg Opus is not supported", "MP3 stream truncated at 4.8 s of the 9.7 s its
+        header declares"). The query's `format` wins over
         `Accept` (`application/json`, `application/x-bvh`); the default is JSON. Silence or noise
         without pitch peaks is a 200 with zero gestures and a `no_pitch_peaks` warning (for BVH: a
         full-length idle animation, the warnings in `X-ExpressGesture-Warnings`).
@@ -65,6 +72,22 @@ paths:
             schema: {type: string, format: binary}
           audio/wave:
             schema: {type: string, format: binary}
+          audio/vnd.wave:
+            schema: {type: string, format: binary}
+          audio/flac:
+            schema: {type: string, format: binary}
+          audio/x-flac:
+            schema: {type: string, format: binary}
+          audio/mpeg:
+            schema: {type: string, format: binary}
+          audio/mp3:
+            schema: {type: string, format: binary}
+          audio/ogg:
+            schema: {type: string, format: binary}
+          audio/vorbis:
+            schema: {type: string, format: binary}
+          application/ogg:
+            schema: {type: string, format: binary}
           application/octet-stream:
             schema: {type: string, format: binary}
           multipart/form-data:
@@ -75,7 +98,7 @@ paths:
                 audio:
                   type: string
                   format: binary
-                  description: The WAV file.
+                  description: The audio file (WAV, FLAC, MP3 or Ogg Vorbis).
       responses:
         '200':
           description: The schedule (JSON) or the animation (BVH).
@@ -236,6 +259,53 @@ paths:
           content:
             application/yaml:
               schema: {type: object, description: An OpenAPI 3.1 document.}
+  /:
+    get:
+      operationId: page
+      summary: The page for trying the service in a browser
+      description: |
+        Pick, drop or record a recording; the figure gestures in sync with the audio, over the
+        Schedule as a timeline, with the tuning parameters as controls and downloads of the
+        results. Served from the binary with its files under `/web/` (three.js vendored; nothing
+        loads from elsewhere). Open without a token: the page sends the one typed into it.
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: The page.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            text/html:
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/BadRequest'}
+  /web/{file}:
+    get:
+      operationId: pageFile
+      summary: One of the page's files (its script, style sheet and the vendored three.js)
+      security: []
+      parameters:
+        - name: file
+          in: path
+          required: true
+          description: The file's path under /web/, slashes included (e.g. `vendor/three/build/three.module.js`).
+          schema: {type: string}
+        - $ref: '#/components/parameters/RequestId'
+      responses:
+        '200':
+          description: The file.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            text/javascript:
+              schema: {type: string}
+            text/css:
+              schema: {type: string}
+            text/plain:
+              schema: {type: string}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '404': {$ref: '#/components/responses/NotFound'}
 components:
   securitySchemes:
     bearerAuth:
@@ -388,10 +458,10 @@ components:
           schema: {$ref: '#/components/schemas/Error'}
     UnsupportedMediaType:
       description: |
-        `unsupported_media_type` (a `Content-Type` other than audio/wav, audio/x-wav, audio/wave,
-        application/octet-stream or multipart/form-data) or `unsupported_audio` (not a WAV file,
-        an encoding it cannot decode, a rate above 384 kHz, or truncated; the message says what
-        was found).
+        `unsupported_media_type` (a `Content-Type` that is none of the raw audio types of
+        POST /v1/gestures, application/octet-stream or multipart/form-data) or `unsupported_audio`
+        (not a WAV, FLAC, MP3 or Ogg Vorbis file, a format or encoding it cannot decode, a rate
+        above 384 kHz, a corrupt stream, or one truncated; the message says what was found).
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:

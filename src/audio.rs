@@ -130,17 +130,22 @@ pub enum AudioError {
         /// Samples actually present.
         decoded: u64,
     },
-    /// A compressed stream ends before the length its header declares.
+    /// A compressed stream ends before the length its header declares, or (Ogg) without its
+    /// end-of-stream page.
     #[error(
-        "{format} stream truncated at {decoded_s:.3} s of the {declared_s:.3} s its header declares"
+        "{format} stream truncated at {decoded_s:.3} s {}",
+        match declared_s {
+            Some(declared) => format!("of the {declared:.3} s its header declares"),
+            None => "(it ends without its end-of-stream page)".to_owned(),
+        }
     )]
     StreamTruncated {
         /// The format's name.
         format: &'static str,
         /// Audio decoded before the stream ended.
         decoded_s: f64,
-        /// The length the stream's header declares.
-        declared_s: f64,
+        /// The length the stream's header declares, when it declares one.
+        declared_s: Option<f64>,
     },
     /// A compressed stream the decoder rejects partway (or at its start).
     #[error("corrupt {format} stream at {at_s:.3} s: {message}")]
@@ -259,7 +264,13 @@ fn describe_start(bytes: &[u8]) -> String {
     let hex: Vec<String> = head.iter().map(|b| format!("{b:02x}")).collect();
     let text: String = head
         .iter()
-        .map(|&b| if b.is_ascii_graphic() || b == b' ' { char::from(b) } else { '.' })
+        .map(|&b| {
+            if b.is_ascii_graphic() || b == b' ' {
+                char::from(b)
+            } else {
+                '.'
+            }
+        })
         .collect();
     format!("it starts with bytes {} ({text:?})", hex.join(" "))
 }
@@ -715,11 +726,20 @@ mod tests {
     #[test]
     fn the_error_paths_say_what_was_wrong() {
         let limits = DecodeLimits::default();
+        match decode(b"hello", &limits) {
+            Err(e @ AudioError::NotAudio { .. }) => {
+                assert!(e.to_string().contains("68 65 6c 6c 6f (\"hello\")"), "{e}")
+            }
+            other => panic!("expected NotAudio, got {other:?}"),
+        }
         assert!(matches!(
-            decode(b"hello", &limits),
+            decode(b"", &limits),
+            Err(AudioError::NotAudio { .. })
+        ));
+        assert!(matches!(
+            decode(b"RIFF\x24\0\0\0WAVEfmt \x10\0", &limits),
             Err(AudioError::NotWav(_))
         ));
-        assert!(matches!(decode(b"", &limits), Err(AudioError::NotWav(_))));
 
         let empty = wav_bytes(int_spec(16_000, 1, 16), |_| {});
         assert_eq!(decode(&empty, &limits), Err(AudioError::NoSamples));
@@ -804,6 +824,76 @@ mod tests {
         assert!(decode(&raw_wav(1, 16, &[0u8; 6400]), &DecodeLimits::default()).is_ok());
     }
 
+    // The same recording as examples/speech_lj001-0001.wav (tests/fixtures/audio/README.md).
+    const FLAC: &[u8] = include_bytes!("../tests/fixtures/audio/lj001-0001.flac");
+    const MP3: &[u8] = include_bytes!("../tests/fixtures/audio/lj001-0001.mp3");
+    const OGG: &[u8] = include_bytes!("../tests/fixtures/audio/lj001-0001.ogg");
+    const OPUS: &[u8] = include_bytes!("../tests/fixtures/audio/lj001-0001-1s.opus");
+
+    #[test]
+    fn compressed_formats_decode_to_the_recordings_length_and_level() {
+        let wav = decode(
+            include_bytes!("../examples/speech_lj001-0001.wav"),
+            &DecodeLimits::default(),
+        )
+        .unwrap();
+        let rms = |x: &[f32]| {
+            (x.iter().map(|&s| f64::from(s).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+        };
+        for (name, bytes) in [("FLAC", FLAC), ("MP3", MP3), ("Ogg Vorbis", OGG)] {
+            let clip = decode(bytes, &DecodeLimits::default()).unwrap();
+            assert_eq!(clip.source_rate_hz(), 22_050, "{name}");
+            assert_eq!(clip.source_channels(), 1, "{name}");
+            // Gapless decoding: no encoder delay or padding left in.
+            assert!(
+                clip.samples().len().abs_diff(wav.samples().len()) <= 16,
+                "{name}: {} samples, the WAV {}",
+                clip.samples().len(),
+                wav.samples().len()
+            );
+            let (a, b) = (rms(clip.samples()), rms(wav.samples()));
+            assert!((a / b - 1.0).abs() < 0.05, "{name}: RMS {a}, the WAV's {b}");
+        }
+    }
+
+    #[test]
+    fn unsupported_and_cut_streams_say_what_was_found() {
+        let limits = DecodeLimits::default();
+        assert_eq!(
+            decode(OPUS, &limits),
+            Err(AudioError::UnsupportedFormat("Ogg Opus"))
+        );
+        for (name, bytes) in [("FLAC", FLAC), ("MP3", MP3), ("Ogg Vorbis", OGG)] {
+            match decode(&bytes[..bytes.len() / 2], &limits) {
+                Err(AudioError::StreamTruncated {
+                    format, decoded_s, ..
+                }) => {
+                    assert_eq!(format, name);
+                    assert!((2.0..7.0).contains(&decoded_s), "{name}: {decoded_s}");
+                }
+                other => panic!("{name}: expected StreamTruncated, got {other:?}"),
+            }
+        }
+        // A FLAC header declaring 2^36 samples is refused before anything is decoded.
+        let mut huge = FLAC.to_vec();
+        huge[21] |= 0x0f;
+        huge[22..26].fill(0xff);
+        assert!(matches!(
+            decode(&huge, &limits),
+            Err(AudioError::TooLong { .. })
+        ));
+        // A stream longer than the limit stops decoding at the limit.
+        let tight = DecodeLimits {
+            max_duration_s: 2.0,
+        };
+        for bytes in [FLAC, MP3, OGG] {
+            assert!(matches!(
+                decode(bytes, &tight),
+                Err(AudioError::TooLong { .. })
+            ));
+        }
+    }
+
     mod no_panic {
         use super::*;
         use proptest::prelude::*;
@@ -860,6 +950,47 @@ mod tests {
                 let wav = valid_wav(layout.0, layout.1, layout.2);
                 let cut = cut.min(wav.len() - 1);
                 prop_assert!(decode(&wav[..cut], &DecodeLimits::default()).is_err());
+            }
+
+            #[test]
+            fn truncated_compressed_streams_are_refused_cleanly(
+                which in 0usize..3,
+                cut in 0usize..200_000,
+            ) {
+                let bytes = [FLAC, MP3, OGG][which];
+                let cut = cut % bytes.len();
+                prop_assert!(decode(&bytes[..cut], &DecodeLimits::default()).is_err());
+            }
+
+            #[test]
+            fn arbitrary_bytes_behind_compressed_magic_never_panic(
+                magic in prop_oneof![
+                    Just(b"fLaC".to_vec()),
+                    Just(b"ID3\x03\0\0\0\0\0\0".to_vec()),
+                    Just(vec![0xff, 0xfb, 0x90, 0x64]),
+                    Just(OGG[..58].to_vec()),
+                    Just(FLAC[..42].to_vec()),
+                ],
+                body in proptest::collection::vec(any::<u8>(), 0..4096),
+            ) {
+                let mut bytes = magic;
+                bytes.extend_from_slice(&body);
+                let _ = decode(&bytes, &DecodeLimits::default());
+            }
+
+            #[test]
+            fn corrupted_compressed_streams_never_panic(
+                which in 0usize..3,
+                flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8),
+                keep in 2_000usize..40_000,
+            ) {
+                let source = [FLAC, MP3, OGG][which];
+                let mut bytes = source[..keep.min(source.len())].to_vec();
+                let len = bytes.len();
+                for (at, value) in flips {
+                    bytes[at % len] = value;
+                }
+                let _ = decode(&bytes, &DecodeLimits::default());
             }
 
             #[test]

@@ -261,7 +261,10 @@ impl Engine<TableBytes> {
         db.verify().map_err(db_error)?;
         let model_file;
         let (model_bytes, name): (&[u8], String) = match &model_source {
-            Source::BuiltIn => (builtin::model_bytes(), builtin::model_file_name().to_owned()),
+            Source::BuiltIn => (
+                builtin::model_bytes(),
+                builtin::model_file_name().to_owned(),
+            ),
             Source::File(path) => {
                 model_file = std::fs::read(path).map_err(|e| LoadError::Model {
                     path: path.display().to_string(),

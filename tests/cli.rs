@@ -119,7 +119,7 @@ fn bad_audio_exits_2_with_one_error_line() {
     assert_eq!(output.status.code(), Some(2));
     let last = stderr_last_line(&output);
     assert!(last.starts_with("error: "), "{last}");
-    assert!(last.contains("not a WAV file"), "{last}");
+    assert!(last.contains("not a supported audio file"), "{last}");
     assert!(last.contains("garbage.wav"), "{last}");
 
     let missing = dir.path().join("missing.wav");
@@ -249,4 +249,75 @@ fn help_and_version_exit_0() {
     assert!(run(&["--help"]).status.success());
     assert!(run(&["--version"]).status.success());
     assert!(run(&["pitch", "--help"]).status.success());
+}
+
+#[test]
+fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
+    // The built-in database and model: no flags, a working directory without db/ or models/.
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/audio");
+    let frames = |bvh: &[u8]| -> usize {
+        String::from_utf8_lossy(bvh)
+            .lines()
+            .find_map(|l| l.strip_prefix("Frames:"))
+            .and_then(|n| n.trim().parse().ok())
+            .expect("a Frames: line")
+    };
+    let wav = bin()
+        .current_dir(dir.path())
+        .env_remove("EXPRESSGESTURE_DB")
+        .env_remove("EXPRESSGESTURE_MODEL")
+        .args(["generate", example_wav().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        wav.status.success(),
+        "{}",
+        String::from_utf8_lossy(&wav.stderr)
+    );
+    for name in ["lj001-0001.mp3", "lj001-0001.flac", "lj001-0001.ogg"] {
+        let output = bin()
+            .current_dir(dir.path())
+            .args(["generate", fixtures.join(name).to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(
+            output.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            frames(&output.stdout).abs_diff(frames(&wav.stdout)) <= 2,
+            "{name}"
+        );
+    }
+    let mut child = bin()
+        .current_dir(dir.path())
+        .args(["generate", "-"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mp3 = std::fs::read(fixtures.join("lj001-0001.mp3")).unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let writer = std::thread::spawn(move || std::io::Write::write_all(&mut stdin, &mp3));
+    let piped = child.wait_with_output().unwrap();
+    writer.join().unwrap().unwrap();
+    assert!(piped.status.success());
+    assert!(frames(&piped.stdout).abs_diff(frames(&wav.stdout)) <= 2);
+}
+
+#[test]
+fn db_inspect_and_verify_name_the_builtin_database() {
+    let output = run(&["db", "verify", "@builtin"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(String::from_utf8_lossy(&output.stdout).starts_with("ok: @builtin: "));
+    let output = run(&["db", "inspect", "@builtin", "--json"]);
+    assert!(output.status.success());
+    let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    assert!(summary["id"].as_str().unwrap().starts_with("sha256:"));
 }

@@ -1299,7 +1299,8 @@ fn openapi_documents_exactly_the_routes_and_their_statuses() {
         .map(|r| {
             let mut s = r.statuses.to_vec();
             s.sort_unstable();
-            (r.method.to_string(), r.path.to_string(), s)
+            // OpenAPI has no catch-all segment: axum's `{*file}` is documented as `{file}`.
+            (r.method.to_string(), r.path.replace("{*", "{"), s)
         })
         .collect();
     routed.sort();

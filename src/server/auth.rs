@@ -1,9 +1,10 @@
 //! Optional bearer-token auth and the CORS allow-list.
 //!
-//! Auth is off unless an API key is configured; with it, every route but the operational ones
-//! ([`OPEN_PATHS`]) needs `Authorization: Bearer <key>`, compared in constant time. CORS is off
-//! unless origins are configured: browser (WebGL) clients on those origins may call the API with
-//! the headers it reads and writes.
+//! Auth is off unless an API key is configured; with it, every route but the open ones
+//! ([`routes::is_open`]: health, readiness, metrics, the OpenAPI document and the page, which
+//! asks for the token itself) needs `Authorization: Bearer <key>`, compared in constant time.
+//! CORS is off unless origins are configured: browser (WebGL) clients on those origins may call
+//! the API with the headers it reads and writes.
 
 use std::time::Duration;
 
@@ -15,7 +16,7 @@ use tower_http::cors::{AllowOrigin, CorsLayer};
 
 use super::configuration::CorsOrigins;
 use super::error::ApiError;
-use super::routes::OPEN_PATHS;
+use super::routes;
 use super::startup::AppState;
 
 /// Middleware: refuses requests without the configured bearer token (401 with
@@ -28,7 +29,7 @@ pub async fn require_bearer(
     let Some(key) = state.settings().api_key.as_deref() else {
         return next.run(request).await;
     };
-    if OPEN_PATHS.contains(&request.uri().path()) {
+    if routes::is_open(request.uri().path()) {
         return next.run(request).await;
     }
     let presented = request

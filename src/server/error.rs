@@ -59,7 +59,9 @@ pub enum ApiError {
         message: String,
     },
     /// 400 `empty_body`: no audio in the request.
-    #[error("the request body is empty; send the audio file as the body or as multipart field `audio`")]
+    #[error(
+        "the request body is empty; send the audio file as the body or as multipart field `audio`"
+    )]
     EmptyBody,
     /// 400 `invalid_multipart`: a multipart body that cannot be read or lacks the `audio` field.
     #[error("{0}")]
@@ -338,7 +340,7 @@ mod tests {
             AudioError::StreamTruncated {
                 format: "MP3",
                 decoded_s: 1.0,
-                declared_s: 2.0,
+                declared_s: Some(2.0),
             },
             AudioError::CorruptStream {
                 format: "FLAC",

@@ -9,6 +9,7 @@ use super::startup::AppState;
 mod database;
 mod gestures;
 pub mod ops;
+mod page;
 
 /// One route of the API.
 #[derive(Debug, Clone)]
@@ -78,15 +79,29 @@ pub const ROUTES: &[RouteSpec] = &[
         statuses: &[200],
         handler: || get(ops::openapi),
     },
+    RouteSpec {
+        method: Method::GET,
+        path: "/",
+        statuses: &[200, 400],
+        handler: || get(page::index),
+    },
+    RouteSpec {
+        method: Method::GET,
+        path: "/web/{*file}",
+        statuses: &[200, 400, 404],
+        handler: || get(page::asset),
+    },
 ];
 
-/// The methods [`ROUTES`] has for a request path (`{…}` segments match any one segment).
+/// The methods [`ROUTES`] has for a request path (`{…}` segments match any one segment, a
+/// final `{*…}` the rest of the path).
 pub fn methods_for(path: &str) -> Vec<&'static str> {
     let matches = |template: &str| {
         let (mut t, mut p) = (template.split('/'), path.split('/'));
         loop {
             match (t.next(), p.next()) {
                 (None, None) => return true,
+                (Some(a), Some(b)) if a.starts_with("{*") => return !b.is_empty(),
                 (Some(a), Some(b)) if a == b || (a.starts_with('{') && !b.is_empty()) => {}
                 _ => return false,
             }
@@ -99,7 +114,13 @@ pub fn methods_for(path: &str) -> Vec<&'static str> {
         .collect()
 }
 
-/// Paths served without a bearer token when auth is on.
-pub const OPEN_PATHS: &[&str] = &["/healthz", "/readyz", "/metrics", "/openapi.yaml"];
+/// Paths served without a bearer token when auth is on (besides the page's files, see
+/// [`is_open`]): the page asks for the token itself.
+pub const OPEN_PATHS: &[&str] = &["/healthz", "/readyz", "/metrics", "/openapi.yaml", "/"];
+
+/// Whether `path` is served without a bearer token when auth is on.
+pub fn is_open(path: &str) -> bool {
+    OPEN_PATHS.contains(&path) || path.starts_with(page::ASSET_PREFIX)
+}
 
 pub use gestures::WARNINGS_HEADER;
