@@ -82,7 +82,8 @@ def main():
         page.wait_for_timeout(1200)
         second = page.evaluate(CANVAS_STATS)
         t2 = page.evaluate("document.getElementById('audio').currentTime")
-        page.screenshot(path=screenshot)
+        page.evaluate("window.scrollTo(0, 0)")
+        page.screenshot(path=screenshot, full_page=True)
         timeline = page.evaluate(
             """() => { const c = document.getElementById('timeline');
                        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
