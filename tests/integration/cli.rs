@@ -1,27 +1,8 @@
 //! The command line as a user meets it: exit codes, the one-line error, output formats and files.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_expressgesture"))
-}
-
-fn example_wav() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/speech_lj001-0001.wav")
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn stderr_last_line(output: &Output) -> String {
-    String::from_utf8_lossy(&output.stderr)
-        .lines()
-        .last()
-        .unwrap_or_default()
-        .to_owned()
-}
+use crate::helpers::{binary, example_wav, run_cli as run, stderr_last_line};
 
 fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.path().join(name);
@@ -255,7 +236,7 @@ fn help_and_version_exit_0() {
 fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
     // The built-in database and model: no flags, a working directory without db/ or models/.
     let dir = tempfile::tempdir().unwrap();
-    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/audio");
+    let fixtures = crate::helpers::repo("tests/fixtures/audio");
     let frames = |bvh: &[u8]| -> usize {
         String::from_utf8_lossy(bvh)
             .lines()
@@ -263,7 +244,7 @@ fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
             .and_then(|n| n.trim().parse().ok())
             .expect("a Frames: line")
     };
-    let wav = bin()
+    let wav = binary()
         .current_dir(dir.path())
         .env_remove("EXPRESSGESTURE_DB")
         .env_remove("EXPRESSGESTURE_MODEL")
@@ -276,7 +257,7 @@ fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
         String::from_utf8_lossy(&wav.stderr)
     );
     for name in ["lj001-0001.mp3", "lj001-0001.flac", "lj001-0001.ogg"] {
-        let output = bin()
+        let output = binary()
             .current_dir(dir.path())
             .args(["generate", fixtures.join(name).to_str().unwrap()])
             .output()
@@ -291,7 +272,7 @@ fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
             "{name}"
         );
     }
-    let mut child = bin()
+    let mut child = binary()
         .current_dir(dir.path())
         .args(["generate", "-"])
         .stdin(std::process::Stdio::piped())

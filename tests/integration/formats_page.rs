@@ -10,19 +10,12 @@ use std::sync::Arc;
 
 use expressgesture::builtin::Source;
 use expressgesture::pipeline::{Engine, GenerateRequest, GestureService};
-use expressgesture::server::{AppState, Application, ServeArgs, Settings};
 use serde_json::Value;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn example_wav() -> PathBuf {
-    root().join("examples/speech_lj001-0001.wav")
-}
+use crate::helpers::{TestApp, example_wav, repo, spawn_app};
 
 fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures/audio").join(name)
+    crate::helpers::fixture("audio", name)
 }
 
 fn engine() -> Arc<dyn GestureService> {
@@ -64,34 +57,14 @@ fn every_format_of_the_recording_gives_the_wavs_gestures() {
 // ---------------------------------------------------------------------------------------------
 // Over HTTP
 
-struct Server {
-    base: String,
-    state: AppState,
-    task: tokio::task::JoinHandle<std::io::Result<()>>,
+/// The service on the built-in defaults, on a random port.
+async fn start(configure: impl FnOnce(&mut expressgesture::server::ServeArgs)) -> TestApp {
+    spawn_app(engine(), configure).await
 }
 
-impl Server {
-    async fn start(configure: impl FnOnce(&mut ServeArgs)) -> Self {
-        let mut args = ServeArgs {
-            addr: "127.0.0.1:0".parse().unwrap(),
-            workers: Some(2),
-            ..ServeArgs::default()
-        };
-        configure(&mut args);
-        let settings = Settings::from_args(&args).unwrap();
-        let app = Application::build(AppState::with_service(settings, engine()))
-            .await
-            .unwrap();
-        let base = format!("http://{}", app.local_addr().unwrap());
-        let state = app.state().clone();
-        let task = tokio::spawn(app.run_until_stopped());
-        Self { base, state, task }
-    }
-
-    async fn stop(self) {
-        self.state.begin_shutdown();
-        self.task.await.unwrap().unwrap();
-    }
+async fn stop(app: TestApp) {
+    app.state.begin_shutdown();
+    app.server.await.unwrap().unwrap();
 }
 
 async fn post_audio(base: &str, content_type: &str, body: Vec<u8>) -> (u16, Value) {
@@ -108,7 +81,7 @@ async fn post_audio(base: &str, content_type: &str, body: Vec<u8>) -> (u16, Valu
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_audio_type_is_a_200_and_the_bytes_decide_the_format() {
-    let server = Server::start(|_| {}).await;
+    let server = start(|_| {}).await;
     let cases = [
         (example_wav(), "audio/wav"),
         (fixture("lj001-0001.mp3"), "audio/mpeg"),
@@ -143,12 +116,12 @@ async fn every_audio_type_is_a_200_and_the_bytes_decide_the_format() {
     assert_eq!(status, 415, "{body}");
     let message = body["error"]["message"].as_str().unwrap();
     assert!(message.contains("not a supported audio file"), "{message}");
-    server.stop().await;
+    stop(server).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_page_and_its_files_are_served_without_the_token() {
-    let server = Server::start(|args| args.api_key = Some("page-test-key".into())).await;
+    let server = start(|args| args.api_key = Some("page-test-key".into())).await;
     let client = reqwest::Client::new();
     let get = |path: &str| client.get(format!("{}{path}", server.base)).send();
 
@@ -187,7 +160,7 @@ async fn the_page_and_its_files_are_served_without_the_token() {
     // The API itself still needs the token.
     let api = get("/v1/model").await.unwrap();
     assert_eq!(api.status(), 401);
-    server.stop().await;
+    stop(server).await;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -216,13 +189,13 @@ async fn the_page_in_headless_chromium_animates_the_recording() {
         return;
     };
     let token = "browser-test-key";
-    let server = Server::start(|args| {
+    let server = start(|args| {
         args.api_key = Some(token.into());
         args.cors_origin = vec!["http://localhost:3000".into()];
     })
     .await;
     let screenshot = Path::new(env!("CARGO_TARGET_TMPDIR")).join("page.png");
-    let script = root().join("tests/browser/page_check.py");
+    let script = repo("tests/browser/page_check.py");
     let args = [
         script.into_os_string(),
         format!("{}/", server.base).into(),
@@ -245,5 +218,5 @@ async fn the_page_in_headless_chromium_animates_the_recording() {
         String::from_utf8_lossy(&output.stderr)
     );
     assert!(screenshot.exists());
-    server.stop().await;
+    stop(server).await;
 }
