@@ -461,6 +461,8 @@ $('download-glb').addEventListener('click', async () => {
 });
 
 $('base').placeholder = new URL('.', location.href).href;
+// Another service, another contract: ask it what it offers.
+$('base').addEventListener('change', discover);
 document.body.dataset.state = 'idle';
 resize();
 discover();

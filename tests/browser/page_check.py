@@ -1,7 +1,10 @@
 """The page at `/` in a real browser (Debian's chromium, driven by Playwright for Python).
 
 Run by tests/formats_page.rs against a server it started:
-    python page_check.py BASE_URL AUDIO_FILE SCREENSHOT.png [TOKEN]
+    python page_check.py PAGE_URL AUDIO_FILE SCREENSHOT.png [TOKEN [SERVICE_URL]]
+
+SERVICE_URL, when the page is served from another origin than the service (CORS), goes into the
+page's service field.
 
 Loads the page, sends AUDIO_FILE through the page's one file input and checks: no console error
 and no page error, the figure drawn (a canvas that is not one flat colour), the pose changing
@@ -52,6 +55,7 @@ def fail(message):
 def main():
     base, audio, screenshot = sys.argv[1], sys.argv[2], sys.argv[3]
     token = sys.argv[4] if len(sys.argv) > 4 else ""
+    service = sys.argv[5] if len(sys.argv) > 5 else ""
     problems = []
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
@@ -63,9 +67,12 @@ def main():
         inputs = page.locator("input[type=file]")
         if inputs.count() != 1:
             fail(f"{inputs.count()} file inputs; the page has exactly one")
-        if token:
+        if token or service:
             page.locator("details summary").click()
+        if token:
             page.fill("#token", token)
+        if service:
+            page.fill("#base", service)
         inputs.set_input_files(audio)
         page.wait_for_function(
             "['ready', 'error'].includes(document.body.dataset.state)", timeout=60_000
