@@ -165,7 +165,14 @@ pub(super) fn decode(
         return Err(AudioError::StreamTruncated {
             format: name,
             decoded_s: time_s(mono.len()),
-            declared_s: declared as f64 / f64::from(rate_hz),
+            declared_s: Some(declared as f64 / f64::from(rate_hz)),
+        });
+    }
+    if matches!(format, Sniffed::OggVorbis | Sniffed::OggFlac) && !ogg_ends_cleanly(bytes) {
+        return Err(AudioError::StreamTruncated {
+            format: name,
+            decoded_s: time_s(mono.len()),
+            declared_s: None,
         });
     }
     if mono.is_empty() {
@@ -175,5 +182,26 @@ pub(super) fn decode(
         mono,
         rate_hz,
         channels: u16::try_from(channels).unwrap_or(u16::MAX),
+    })
+}
+
+/// Whether an Ogg stream's last page is complete and marked end-of-stream (a cut file's is not;
+/// the reader itself stops quietly at a partial page).
+fn ogg_ends_cleanly(bytes: &[u8]) -> bool {
+    // A page is at most 27 + 255 + 255 × 255 bytes, so the last one starts within that.
+    const MAX_PAGE: usize = 27 + 255 + 255 * 255;
+    let from = bytes.len().saturating_sub(MAX_PAGE);
+    // Every "OggS" in reach is a candidate (packet data can hold the pattern too): the stream
+    // ends cleanly if one of them starts a page that ends exactly at the end, marked
+    // end-of-stream.
+    (from..bytes.len().saturating_sub(27)).rev().any(|start| {
+        let page = &bytes[start..];
+        if !page.starts_with(b"OggS") || page[5] & 0x04 == 0 {
+            return false;
+        }
+        let segments = usize::from(page[26]);
+        page.get(27..27 + segments).is_some_and(|lacing| {
+            27 + segments + lacing.iter().map(|&l| usize::from(l)).sum::<usize>() == page.len()
+        })
     })
 }

@@ -340,7 +340,7 @@ mod tests {
             AudioError::StreamTruncated {
                 format: "MP3",
                 decoded_s: 1.0,
-                declared_s: 2.0,
+                declared_s: Some(2.0),
             },
             AudioError::CorruptStream {
                 format: "FLAC",

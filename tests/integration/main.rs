@@ -6,6 +6,7 @@ mod helpers;
 
 mod cli;
 mod db_table;
+mod formats_page;
 mod gemaps_opensmile;
 mod gemaps_shared;
 mod http;
