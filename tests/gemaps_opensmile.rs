@@ -1,7 +1,8 @@
 //! GeMAPSv01b / eGeMAPSv02 functionals against opensmile 2.6.0 (Python engine) on the committed
 //! fixtures in `tests/fixtures/gemaps/` (see `tests/fixtures/README-gemaps.md` for their sources).
 //!
-//! The acceptance criteria are the project's: over all fixture segments, Pearson r ≥ 0.99 for at
+//! The acceptance criteria are the project's, checked on read speech and on spontaneous-style
+//! speech separately: over all segments of a collection, Pearson r ≥ 0.99 for at
 //! least 95 % of the functionals and ≥ 0.95 for every one, and for at least 90 % of them a median
 //! absolute error of at most 1 % of the reference's P90 − P10 spread.
 
@@ -44,15 +45,20 @@ fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-const FILES: [&str; 4] = ["hifitts_a", "hifitts_b", "sonnet", "lj"];
+/// Read speech: audiobook and newsreader recordings.
+const READ: [&str; 4] = ["hifitts_a", "hifitts_b", "sonnet", "lj"];
 
-/// (ours, reference) per functional, pooled over every fixture segment.
-fn pooled(set: FeatureSet) -> (Vec<&'static str>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+/// Spontaneous-style speech (espeak-ng): hesitations, pauses, creaky and low or fast and high
+/// voices, with 1.5 s windows that cut voiced runs at their edges.
+const SPONTANEOUS: [&str; 3] = ["espeak_creaky", "espeak_fast", "espeak_slow"];
+
+/// (ours, reference) per functional, pooled over every segment of `files`.
+fn pooled(set: FeatureSet, files: &[&str]) -> (Vec<&'static str>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let names = set.names().to_vec();
     let ex = Extractor::new(set);
     let mut ours = vec![Vec::new(); names.len()];
     let mut refs = vec![Vec::new(); names.len()];
-    for file in FILES {
+    for &file in files {
         let clip = samples(&format!("{file}.wav"));
         let (_, segs) = read_csv(&fixture(&format!("{file}.segments.csv")));
         let ranges: Vec<SampleRange> = segs
@@ -105,8 +111,8 @@ fn quantile(sorted: &[f64], p: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
-fn check_against_opensmile(set: FeatureSet) {
-    let (names, ours, refs) = pooled(set);
+fn check_against_opensmile(set: FeatureSet, files: &[&str]) {
+    let (names, ours, refs) = pooled(set, files);
     let n = names.len();
     let mut r_ok = 0;
     let mut spread_ok = 0;
@@ -164,12 +170,22 @@ fn check_against_opensmile(set: FeatureSet) {
 
 #[test]
 fn gemaps_functionals_match_opensmile_on_real_speech_segments() {
-    check_against_opensmile(FeatureSet::Gemaps);
+    check_against_opensmile(FeatureSet::Gemaps, &READ);
 }
 
 #[test]
 fn egemaps_functionals_match_opensmile_on_real_speech_segments() {
-    check_against_opensmile(FeatureSet::Egemaps);
+    check_against_opensmile(FeatureSet::Egemaps, &READ);
+}
+
+#[test]
+fn gemaps_functionals_match_opensmile_on_spontaneous_style_windows() {
+    check_against_opensmile(FeatureSet::Gemaps, &SPONTANEOUS);
+}
+
+#[test]
+fn egemaps_functionals_match_opensmile_on_spontaneous_style_windows() {
+    check_against_opensmile(FeatureSet::Egemaps, &SPONTANEOUS);
 }
 
 fn single_row(file: &str) -> (Vec<f64>, Vec<f64>) {
