@@ -28,7 +28,6 @@ use gltf::json;
 use json::validation::{Checked::Valid, USize64};
 
 use super::fk::local_transform;
-use super::rotation::Mat3;
 use super::{BodySpace, Motion};
 
 /// The GLB container's lengths are 32-bit.
@@ -90,7 +89,7 @@ pub fn write(
     // Bind pose: offsets only, identity rotations, so world positions are sums of offsets.
     let mut bind_m = vec![DVec3::ZERO; skeleton.len()];
     for (i, joint) in skeleton.joints().iter().enumerate() {
-        let offset = axes.position(joint.offset);
+        let offset = axes.position(DVec3::from_array(joint.offset));
         bind_m[i] = joint.parent.map_or(offset, |p| bind_m[p] + offset);
     }
 
@@ -104,7 +103,10 @@ pub fn write(
             .children(i)
             .map(|c| json::Index::new(c as u32))
             .collect();
-        let translation = axes.position(joint.offset).as_vec3().to_array();
+        let translation = axes
+            .position(DVec3::from_array(joint.offset))
+            .as_vec3()
+            .to_array();
         let name = match (&joint.parent, joint.name.is_empty()) {
             (Some(p), true) => super::rig::end_site_name(&skeleton.joints()[*p].name),
             _ => joint.name.clone(),
@@ -197,26 +199,24 @@ struct Axes {
 
 impl Axes {
     fn new(space: &BodySpace) -> Self {
-        let column = |v: [f64; 3]| DVec3::from_array(space.up.to_y_up(v));
+        let up = space.up;
         Self {
             metres: space.unit.metres(),
             to_gltf: DMat3::from_cols(
-                column([1.0, 0.0, 0.0]),
-                column([0.0, 1.0, 0.0]),
-                column([0.0, 0.0, 1.0]),
+                up.to_y_up(DVec3::X),
+                up.to_y_up(DVec3::Y),
+                up.to_y_up(DVec3::Z),
             ),
         }
     }
 
-    fn position(&self, p: [f64; 3]) -> DVec3 {
-        self.to_gltf * DVec3::from_array(p) * self.metres
+    fn position(&self, p: DVec3) -> DVec3 {
+        self.to_gltf * p * self.metres
     }
 
     /// A rotation of the file's space expressed in glTF's: C R Cᵀ.
-    fn rotation(&self, r: &Mat3) -> DQuat {
-        // `Mat3` is row-major; glam's matrices are built from columns.
-        let m = DMat3::from_cols_array_2d(r).transpose();
-        DQuat::from_mat3(&(self.to_gltf * m * self.to_gltf.transpose())).normalize()
+    fn rotation(&self, r: &DMat3) -> DQuat {
+        DQuat::from_mat3(&(self.to_gltf * *r * self.to_gltf.transpose())).normalize()
     }
 }
 
@@ -732,7 +732,7 @@ mod tests {
             let expected = fk.pose(m.skeleton(), m.frame(key)).to_vec();
             for (node, joint) in [0usize, 1, 2, 3].into_iter().zip([0usize, 1, 2, 3]) {
                 let got = global[node].w_axis.truncate();
-                let want = glam::Vec3::from_array(expected[joint].map(|v| (v * 0.01) as f32));
+                let want = (expected[joint] * 0.01).as_vec3();
                 assert!(
                     got.distance(want) < 1e-5,
                     "frame {key} joint {joint}: {got} vs {want}"

@@ -59,7 +59,9 @@ pub enum ApiError {
         message: String,
     },
     /// 400 `empty_body`: no audio in the request.
-    #[error("the request body is empty; send the audio file as the body or as multipart field `audio`")]
+    #[error(
+        "the request body is empty; send the audio file as the body or as multipart field `audio`"
+    )]
     EmptyBody,
     /// 400 `invalid_multipart`: a multipart body that cannot be read or lacks the `audio` field.
     #[error("{0}")]
@@ -173,7 +175,7 @@ impl ApiError {
             }
             // Bytes in a request are never read from a file, so an unreadable file is the
             // service's own failure.
-            Self::Internal(_) | Self::Pipeline(P::Internal(_) | P::Audio(A::Unreadable(_))) => {
+            Self::Internal(_) | Self::Pipeline(P::Internal { .. } | P::Audio(A::Unreadable(_))) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal_error")
             }
             Self::Overloaded => (StatusCode::SERVICE_UNAVAILABLE, "overloaded"),
@@ -338,7 +340,7 @@ mod tests {
             AudioError::StreamTruncated {
                 format: "MP3",
                 decoded_s: 1.0,
-                declared_s: 2.0,
+                declared_s: Some(2.0),
             },
             AudioError::CorruptStream {
                 format: "FLAC",
@@ -376,7 +378,10 @@ mod tests {
                 found: "a".into(),
                 known: "b".into(),
             }),
-            ApiError::Pipeline(PipelineError::Internal("x".into())),
+            ApiError::Pipeline(PipelineError::Internal {
+                context: "x",
+                source: "y".into(),
+            }),
             ApiError::InvalidParameter {
                 name: "n".into(),
                 message: "m".into(),

@@ -118,14 +118,14 @@ impl TestEngine {
         )?;
         let duration_s = clip.duration_s();
         let track = PitchTracker::new(clip.sample_rate_hz(), PitchSettings::default())
-            .map_err(|e| PipelineError::Internal(e.to_string()))?
+            .map_err(PipelineError::internal("pitch tracker"))?
             .track(clip.samples());
         let settings = PeakSettings {
             prominence_hz: request.peak_prominence,
             min_distance_s: request.peak_min_distance_s,
         };
         let found = timing::slots(&track, duration_s, &settings)
-            .map_err(|e| PipelineError::Internal(e.to_string()))?;
+            .map_err(PipelineError::internal("timing"))?;
         let mut warnings = Vec::new();
         if found.slots.is_empty() {
             warnings.push(Warning {
@@ -214,7 +214,7 @@ impl TestEngine {
             Some(AnimationFormat::Bvh) => Some(bvh.into_bytes()),
             Some(AnimationFormat::Glb) => {
                 let motion = expressgesture::motion::bvh::parse(bvh.as_bytes())
-                    .map_err(|e| PipelineError::Internal(e.to_string()))?;
+                    .map_err(PipelineError::internal("test BVH"))?;
                 let space = BodySpace {
                     unit: Unit::Cm,
                     unit_detected: false,
@@ -222,7 +222,7 @@ impl TestEngine {
                 };
                 Some(
                     expressgesture::motion::glb::write(&motion, &space, &schedule)
-                        .map_err(|e| PipelineError::Internal(e.to_string()))?,
+                        .map_err(PipelineError::internal("GLB output"))?,
                 )
             }
         };
@@ -1001,7 +1001,7 @@ fn serve_test_engine_until_sigterm() {
     use clap::Parser;
     let args = Cli::parse_from(["serve"]).serve;
     let runtime = tokio::runtime::Runtime::new().unwrap();
-    let result = runtime.block_on(expressgesture::server::run(args, || Ok(engine())));
+    let result = runtime.block_on(expressgesture::server::run(args, |_| Ok(engine())));
     result.unwrap();
 }
 
@@ -1274,7 +1274,8 @@ fn openapi_documents_exactly_the_routes_and_their_statuses() {
         .map(|r| {
             let mut s = r.statuses.to_vec();
             s.sort_unstable();
-            (r.method.to_string(), r.path.to_string(), s)
+            // OpenAPI has no catch-all segment: axum's `{*file}` is documented as `{file}`.
+            (r.method.to_string(), r.path.replace("{*", "{"), s)
         })
         .collect();
     routed.sort();
