@@ -13,6 +13,9 @@
 // Shared: `sha256:` content ids (database, model, sources).
 pub mod digest;
 
+// Shared: quantiles and moments.
+pub mod stats;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 

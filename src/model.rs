@@ -12,6 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::params::PARAMETERS;
+use crate::stats::mean_std;
 
 /// The schema string every model file carries.
 pub const SCHEMA: &str = "expressgesture.model/1";
@@ -405,24 +406,19 @@ pub fn prior(feature_set: &str, feature_names: &[&str]) -> Model {
 /// Per-column mean and population standard deviation over the finite values (0 spread when
 /// fewer than two).
 fn column_statistics(rows: &[Vec<f64>], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut mean = vec![0.0; n];
-    let mut std = vec![0.0; n];
-    for j in 0..n {
-        let values: Vec<f64> = rows
-            .iter()
-            .filter_map(|r| r.get(j).copied())
-            .filter(|x| x.is_finite())
-            .collect();
-        if values.len() < 2 {
-            mean[j] = values.first().copied().unwrap_or(0.0);
-            continue;
-        }
-        let m = values.iter().sum::<f64>() / values.len() as f64;
-        let var = values.iter().map(|x| (x - m).powi(2)).sum::<f64>() / values.len() as f64;
-        mean[j] = m;
-        std[j] = var.sqrt();
-    }
-    (mean, std)
+    (0..n)
+        .map(|j| {
+            let values = rows
+                .iter()
+                .filter_map(move |r| r.get(j).copied())
+                .filter(|x| x.is_finite());
+            match values.clone().take(2).count() {
+                0 => (0.0, 0.0),
+                1 => (values.clone().next().unwrap_or(0.0), 0.0),
+                _ => mean_std(values),
+            }
+        })
+        .unzip()
 }
 
 /// Training data: one row per stroke.
@@ -598,22 +594,9 @@ pub fn train(
 
 /// Mean and population spread of each feature over `subset`.
 fn standardization(rows: &[&[f64]], subset: &[usize], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let count = subset.len().max(1) as f64;
-    let mut mean = vec![0.0; n];
-    for &k in subset {
-        for (m, x) in mean.iter_mut().zip(rows[k]) {
-            *m += x;
-        }
-    }
-    mean.iter_mut().for_each(|m| *m /= count);
-    let mut std = vec![0.0; n];
-    for &k in subset {
-        for ((s, x), m) in std.iter_mut().zip(rows[k]).zip(&mean) {
-            *s += (x - m).powi(2);
-        }
-    }
-    std.iter_mut().for_each(|s| *s = (*s / count).sqrt());
-    (mean, std)
+    (0..n)
+        .map(|j| mean_std(subset.iter().map(move |&k| rows[k][j])))
+        .unzip()
 }
 
 fn standardized(x: f64, mean: f64, std: f64) -> f64 {

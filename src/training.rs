@@ -245,8 +245,8 @@ fn normalize_targets(raw: &[[f64; PARAMETER_COUNT]]) -> Vec<[f64; 5]> {
             let mut known: Vec<f64> = raw.iter().map(|r| r[p]).filter(|v| v.is_finite()).collect();
             known.sort_by(f64::total_cmp);
             (
-                crate::db::builder::quantile(&known, 0.01),
-                crate::db::builder::quantile(&known, 0.99),
+                crate::stats::quantile(&known, 0.01),
+                crate::stats::quantile(&known, 0.99),
             )
         })
         .collect();

@@ -11,6 +11,7 @@ use super::format::{self, ALIGN, ENTRY, FIXED_HEADER, FORMAT_VERSION, MAGIC};
 use super::{Metadata, ParameterInfo, SECTIONS};
 use crate::motion::Hand;
 use crate::params::{PARAMETER_COUNT, Parameter};
+use crate::stats::quantile;
 
 /// One stroke's measurements.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -255,21 +256,6 @@ impl TableBuilder {
     }
 }
 
-/// The `q`-quantile of ascending `sorted` values, linear interpolation between order statistics
-/// (position (n − 1)·q, as numpy's default).
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    match sorted.len() {
-        0 => f64::NAN,
-        1 => sorted[0],
-        n => {
-            let h = (n - 1) as f64 * q;
-            let lo = h.floor() as usize;
-            let hi = (lo + 1).min(n - 1);
-            sorted[lo] + (h - lo as f64) * (sorted[hi] - sorted[lo])
-        }
-    }
-}
-
 fn parameter_info(p: Parameter, col: &[f32]) -> ParameterInfo {
     let mut v: Vec<f64> = col
         .iter()
@@ -303,15 +289,6 @@ fn parameter_info(p: Parameter, col: &[f32]) -> ParameterInfo {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn quantiles_interpolate_between_order_statistics() {
-        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
-        assert_eq!(quantile(&v, 0.5), 3.0);
-        assert!((quantile(&v, 0.01) - 1.04).abs() < 1e-12);
-        assert!((quantile(&v, 0.99) - 4.96).abs() < 1e-12);
-        assert!(quantile(&[], 0.5).is_nan());
-    }
 
     #[test]
     fn normalisation_maps_percentiles_to_zero_and_one_and_clips() {

@@ -15,13 +15,14 @@ use std::path::{Path, PathBuf};
 
 use rayon::prelude::*;
 
-use super::builder::{BuildError, StrokeRow, TableBuilder, quantile};
+use super::builder::{BuildError, StrokeRow, TableBuilder};
 use super::{Metadata, MotionInfo, RestPose, SCHEMA, SourceInfo};
 use crate::motion::bvh::{self, BvhError};
 use crate::motion::layout::{LayoutError, to_output_layout};
 use crate::motion::{BodySpace, BodyTrack, JointMap, JointRoles, Motion, RoleError, UnitError};
 use crate::params::{self, ParamsError};
 use crate::segment::StrokeInterval;
+use crate::stats::quantile;
 
 /// A BVH file to read, with the path as the user gave it.
 #[derive(Debug, Clone, PartialEq, Eq)]

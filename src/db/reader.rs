@@ -582,7 +582,7 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         let left = self.hand_codes().iter().filter(|&&h| h == 0).count() as u64;
         let mut d: Vec<f64> = self.durations_s().iter().map(|&x| f64::from(x)).collect();
         d.sort_by(f64::total_cmp);
-        let q = |x| super::builder::quantile(&d, x);
+        let q = |x| crate::stats::quantile(&d, x);
         let s = &self.meta.skeleton;
         Summary {
             format_version: FORMAT_VERSION,

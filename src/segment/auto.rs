@@ -519,17 +519,16 @@ fn body_scale(left: &[[f64; 3]], right: &[[f64; 3]]) -> f64 {
     quantile(&distances, 0.5)
 }
 
-/// The `q` quantile by linear interpolation between order statistics; 0 for no data.
+/// The `q` quantile of the finite values (`stats::quantile`); 0 when there are none, which
+/// leaves a motionless or empty track without strokes.
 fn quantile(values: &[f64], q: f64) -> f64 {
     let mut sorted: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-    if sorted.is_empty() {
-        return 0.0;
-    }
     sorted.sort_by(f64::total_cmp);
-    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
-    let lo = pos.floor() as usize;
-    let hi = pos.ceil() as usize;
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+    if sorted.is_empty() {
+        0.0
+    } else {
+        crate::stats::quantile(&sorted, q)
+    }
 }
 
 /// Fills interior `false` runs shorter than `min_gap` frames.

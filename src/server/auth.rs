@@ -16,7 +16,7 @@ use tower_http::cors::{AllowOrigin, CorsLayer};
 use super::configuration::CorsOrigins;
 use super::error::ApiError;
 use super::routes::OPEN_PATHS;
-use super::startup::AppState;
+use super::state::AppState;
 
 /// Middleware: refuses requests without the configured bearer token (401 with
 /// `WWW-Authenticate: Bearer`).
@@ -47,15 +47,10 @@ pub async fn require_bearer(
 }
 
 /// Equality whose running time does not depend on where the inputs first differ, so a token
-/// cannot be guessed byte by byte from response times.
+/// cannot be guessed byte by byte from response times (`subtle`; only the length may show).
 fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    let mut diff = a.len() ^ b.len();
-    for i in 0..a.len().max(b.len()) {
-        let x = a.get(i).copied().unwrap_or(0);
-        let y = b.get(i).copied().unwrap_or(0);
-        diff |= usize::from(x ^ y);
-    }
-    diff == 0
+    use subtle::ConstantTimeEq as _;
+    a.ct_eq(b).into()
 }
 
 /// The CORS layer for the allow-list, or none when CORS is off.

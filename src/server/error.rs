@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use axum::body::Body;
-use axum::extract::Request;
+use axum::extract::{Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
@@ -87,7 +87,7 @@ pub enum ApiError {
     UnsupportedMediaType(String),
     /// The engine's verdict on the request: 400, 413, 415, 422 or 500 by its kind.
     #[error("{}", pipeline_message(.0))]
-    Pipeline(PipelineError),
+    Pipeline(#[source] PipelineError),
     /// 503 `overloaded`, with `Retry-After: 1`: every worker and queue place is taken.
     #[error("the service is at capacity; retry in a second")]
     Overloaded,
@@ -97,9 +97,16 @@ pub enum ApiError {
     /// 504 `deadline_exceeded`.
     #[error("the request did not finish within its deadline of {} s (queueing included)", .0.as_secs_f64())]
     DeadlineExceeded(Duration),
-    /// 500 `internal_error`: logged with its detail; the client sees a generic message.
-    #[error("{0}")]
-    Internal(String),
+    /// 500 `internal_error`: logged with its detail and causes; the client sees a generic
+    /// message.
+    #[error("{message}")]
+    Internal {
+        /// What failed.
+        message: String,
+        /// Why, when another error says so.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
+    },
     /// A response the framework produced without a handler error (unknown route, 405,
     /// extractor rejections), given the envelope here.
     #[error("{message}")]
@@ -165,7 +172,8 @@ impl ApiError {
             }
             // Bytes in a request are never read from a file, so an unreadable file is the
             // service's own failure.
-            Self::Internal(_) | Self::Pipeline(P::Internal { .. } | P::Audio(A::Unreadable(_))) => {
+            Self::Internal { .. }
+            | Self::Pipeline(P::Internal { .. } | P::Audio(A::Unreadable(_))) => {
                 (StatusCode::INTERNAL_SERVER_ERROR, "internal_error")
             }
             Self::Overloaded => (StatusCode::SERVICE_UNAVAILABLE, "overloaded"),
@@ -197,6 +205,45 @@ impl ApiError {
             _ => self.to_string(),
         }
     }
+}
+
+impl ApiError {
+    /// A 500 with nothing behind it but `message`.
+    pub fn internal(message: impl Into<String>) -> Self {
+        Self::Internal {
+            message: message.into(),
+            source: None,
+        }
+    }
+
+    /// A 500 caused by `source`, while doing what `message` says.
+    pub fn internal_from(
+        message: impl Into<String>,
+        source: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
+        Self::Internal {
+            message: message.into(),
+            source: Some(Box::new(source)),
+        }
+    }
+}
+
+/// An error and its causes, outermost first, joined by `: ` (a cause that only repeats the
+/// message before it is left out).
+fn with_causes(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = error.to_string();
+    let mut last = text.clone();
+    let mut cause = error.source();
+    while let Some(e) = cause {
+        let message = e.to_string();
+        if message != last && !last.ends_with(&message) {
+            text.push_str(": ");
+            text.push_str(&message);
+        }
+        last = message;
+        cause = e.source();
+    }
+    text
 }
 
 impl From<PipelineError> for ApiError {
@@ -243,9 +290,17 @@ struct ErrorBody<'a> {
 /// Longest framework message carried over into an envelope.
 const FRAMEWORK_MESSAGE_LIMIT: usize = 4096;
 
+/// The methods the route table allows on a path, for a 405's message. Given to [`envelope`] as
+/// its state, so that this module does not depend on the routes (whose handlers return errors).
+pub type AllowedMethods = fn(&str) -> Vec<&'static str>;
+
 /// Middleware: gives every error response (status ≥ 400) the JSON envelope, with the request id
-/// of the request, and logs internal errors.
-pub async fn envelope(request: Request, next: Next) -> Response {
+/// of the request, and logs internal errors with their causes.
+pub async fn envelope(
+    State(allowed): State<AllowedMethods>,
+    request: Request,
+    next: Next,
+) -> Response {
     let request_id = request
         .headers()
         .get("x-request-id")
@@ -269,13 +324,13 @@ pub async fn envelope(request: Request, next: Next) -> Response {
                 .unwrap_or_default();
             Arc::new(ApiError::Framework {
                 status,
-                message: framework_message(status, &text, &method, &path),
+                message: framework_message(status, &text, &method, &path, allowed),
             })
         }
     };
     let (status, code) = error.status_and_code();
     if status.is_server_error() && code == "internal_error" {
-        tracing::error!(error = %error, "internal error");
+        tracing::error!(error = %with_causes(error.as_ref()), "internal error");
     }
     let body = Envelope {
         error: ErrorBody {
@@ -299,11 +354,12 @@ fn framework_message(
     text: &str,
     method: &axum::http::Method,
     path: &str,
+    allowed: AllowedMethods,
 ) -> String {
     match status {
         StatusCode::METHOD_NOT_ALLOWED => {
             // From the route table: the `Allow` header is added after this middleware has run.
-            let allowed = super::routes::methods_for(path).join(", ");
+            let allowed = allowed(path).join(", ");
             format!("method {method} is not allowed on {path}; allowed: {allowed}")
         }
         StatusCode::NOT_FOUND if text.is_empty() => {
@@ -375,7 +431,7 @@ mod tests {
             ApiError::Overloaded,
             ApiError::NotReady("m"),
             ApiError::DeadlineExceeded(Duration::from_secs(1)),
-            ApiError::Internal("m".into()),
+            ApiError::internal("m"),
         ]);
         for status in 400..600 {
             if let Ok(status) = StatusCode::from_u16(status) {
@@ -415,7 +471,20 @@ mod tests {
 
     #[test]
     fn internal_details_are_not_sent() {
-        let error = ApiError::Internal("database row 7 is corrupt at offset 99".into());
+        let error = ApiError::internal("database row 7 is corrupt at offset 99");
         assert!(!error.public_message().contains("offset 99"));
+    }
+
+    #[test]
+    fn the_log_of_an_internal_error_carries_every_cause() {
+        let io = std::io::Error::other("disk sector 12 unreadable");
+        let error = ApiError::Pipeline(PipelineError::internal("synthesis")(io));
+        assert_eq!(error.status_and_code().1, "internal_error");
+        assert_eq!(
+            with_causes(&error),
+            "internal error: synthesis: disk sector 12 unreadable"
+        );
+        let wrapped = ApiError::internal_from("schedule serialisation", std::fmt::Error);
+        assert!(with_causes(&wrapped).starts_with("schedule serialisation: "));
     }
 }

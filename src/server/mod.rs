@@ -15,6 +15,7 @@ pub mod pool;
 pub mod probe;
 pub mod routes;
 pub mod startup;
+pub mod state;
 pub mod telemetry;
 
 pub use configuration::{ServeArgs, Settings};

@@ -124,7 +124,7 @@ impl Admission {
         let worker = Arc::clone(&self.pool.workers)
             .acquire_owned()
             .await
-            .map_err(|_| ApiError::Internal("worker pool closed".into()))?;
+            .map_err(|closed| ApiError::internal_from("worker pool closed", closed))?;
         let span = tracing::Span::current();
         let handle = tokio::task::spawn_blocking(move || {
             // Both places are held until the job returns, whether or not anyone still waits.
@@ -139,11 +139,11 @@ impl Admission {
         });
         match handle.await {
             Ok(Ok(value)) => Ok(value),
-            Ok(Err(panic)) => Err(ApiError::Internal(format!(
+            Ok(Err(panic)) => Err(ApiError::internal(format!(
                 "engine panicked: {}",
                 panic_message(panic.as_ref())
             ))),
-            Err(join) => Err(ApiError::Internal(format!("engine task failed: {join}"))),
+            Err(join) => Err(ApiError::internal_from("engine task failed", join)),
         }
     }
 }
@@ -176,7 +176,9 @@ mod tests {
         let pool = WorkerPool::new(1, 0);
         let admission = pool.try_admit().unwrap();
         let result: Result<(), _> = admission.run(|| panic!("boom")).await;
-        assert!(matches!(result, Err(ApiError::Internal(m)) if m.contains("boom")));
+        assert!(
+            matches!(result, Err(ApiError::Internal { message, .. }) if message.contains("boom"))
+        );
         assert_eq!(pool.busy_workers(), 0);
         assert!(pool.try_admit().is_ok());
     }

@@ -13,7 +13,7 @@ use axum::response::{IntoResponse, Response};
 use crate::pipeline::GestureService;
 use crate::server::error::ApiError;
 use crate::server::negotiate::{self, FORMAT_PARAM, Format};
-use crate::server::startup::AppState;
+use crate::server::state::AppState;
 use crate::server::telemetry::Arrival;
 
 /// Runs `job` on the pool within the request's deadline.
@@ -47,8 +47,8 @@ fn reply(body: impl Into<Body>, format: Format) -> Response {
 }
 
 fn json(value: &serde_json::Value) -> Result<Response, ApiError> {
-    let body = serde_json::to_vec(value)
-        .map_err(|e| ApiError::Internal(format!("JSON serialisation: {e}")))?;
+    let body =
+        serde_json::to_vec(value).map_err(|e| ApiError::internal_from("JSON serialisation", e))?;
     Ok(reply(body, Format::Json))
 }
 

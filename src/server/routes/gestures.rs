@@ -15,7 +15,7 @@ use crate::pipeline::Generated;
 use crate::schedule::Warning;
 use crate::server::error::ApiError;
 use crate::server::negotiate::{self, BodyKind, Format};
-use crate::server::startup::AppState;
+use crate::server::state::AppState;
 use crate::server::telemetry::Arrival;
 
 /// Header carrying a BVH answer's warnings.
@@ -120,13 +120,13 @@ fn render(generated: Generated, format: Format) -> Result<Response, ApiError> {
     match format {
         Format::Json => {
             let body = serde_json::to_vec(&generated.schedule)
-                .map_err(|e| ApiError::Internal(format!("schedule serialisation: {e}")))?;
+                .map_err(|e| ApiError::internal_from("schedule serialisation", e))?;
             Ok(with_type(Body::from(body), Format::Json, None))
         }
         Format::Bvh => {
             let bvh = generated
                 .bvh
-                .ok_or_else(|| ApiError::Internal("the engine returned no BVH".into()))?;
+                .ok_or_else(|| ApiError::internal("the engine returned no BVH"))?;
             let warnings = (!generated.schedule.warnings.is_empty())
                 .then(|| warnings_header(&generated.schedule.warnings));
             Ok(with_type(Body::from(bvh), Format::Bvh, warnings))

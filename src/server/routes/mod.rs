@@ -4,7 +4,7 @@
 use axum::http::Method;
 use axum::routing::{MethodRouter, get, post};
 
-use super::startup::AppState;
+use super::state::AppState;
 
 mod database;
 mod gestures;

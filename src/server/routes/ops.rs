@@ -6,7 +6,7 @@ use axum::extract::State;
 use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 
-use crate::server::startup::AppState;
+use crate::server::state::AppState;
 
 /// The contract, embedded at build time so the served document is the one the binary was
 /// built and tested against.
