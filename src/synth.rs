@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::db::{DbError, GestureDb, Metadata};
 use crate::matching::{self, PlannedStroke, Table};
-use crate::motion::euler::{joint_quat, to_euler};
+use crate::motion::euler::{euler_order, joint_quat, to_euler};
 use crate::motion::{Motion, MotionError};
 use crate::params::Parameter;
 use crate::timing::Interval;
@@ -254,18 +254,8 @@ impl Animator {
                 joint_quat(&joints[j].channels, values)
             })
             .collect();
-        let euler_orders: Vec<Option<[usize; 3]>> = joints
-            .iter()
-            .map(|j| {
-                let axes: Vec<usize> = j
-                    .channels
-                    .iter()
-                    .filter(|c| c.is_rotation())
-                    .map(|c| c.axis())
-                    .collect();
-                <[usize; 3]>::try_from(axes).ok()
-            })
-            .collect();
+        let euler_orders: Vec<Option<[usize; 3]>> =
+            joints.iter().map(|j| euler_order(&j.channels)).collect();
         let is_below = |mut j: usize, top: usize| loop {
             if j == top {
                 return true;

@@ -26,6 +26,17 @@ pub fn rotation_channels(
         .map(|(c, v)| (c.axis(), v))
 }
 
+/// The axes of a joint's rotation channels in listed order, when it has exactly three (an Euler
+/// order); `None` for end sites and joints with fewer.
+pub fn euler_order(channels: &[Channel]) -> Option<[usize; 3]> {
+    let mut axes = channels
+        .iter()
+        .filter(|c| c.is_rotation())
+        .map(|c| c.axis());
+    let order = [axes.next()?, axes.next()?, axes.next()?];
+    axes.next().is_none().then_some(order)
+}
+
 /// Rotation by `deg` degrees about axis 0 (X), 1 (Y) or 2 (Z).
 pub fn axis_matrix(axis: usize, deg: f64) -> DMat3 {
     let angle = deg.to_radians();

@@ -12,7 +12,7 @@
 
 use glam::{DMat3, DVec3};
 
-use super::euler::{rotation_channels, to_euler};
+use super::euler::{euler_order, rotation_channels, to_euler};
 use super::fk::local_transform;
 use super::{Channel, Joint, Motion, Skeleton};
 
@@ -44,14 +44,7 @@ pub enum LayoutError {
 pub fn common_rotation_order(skeleton: &Skeleton) -> [usize; 3] {
     let mut order: Option<[usize; 3]> = None;
     for j in skeleton.joints() {
-        let axes: Vec<usize> = j
-            .channels
-            .iter()
-            .filter(|c| c.is_rotation())
-            .map(|c| c.axis())
-            .collect();
-        if axes.len() == 3 {
-            let a = [axes[0], axes[1], axes[2]];
+        if let Some(a) = euler_order(&j.channels) {
             match order {
                 None => order = Some(a),
                 Some(o) if o != a => return [2, 0, 1],
@@ -164,17 +157,7 @@ pub fn to_output_layout(m: &Motion) -> Result<Motion, LayoutError> {
     let same_order: Vec<bool> = src
         .joints()
         .iter()
-        .map(|j| {
-            let mut axes = j
-                .channels
-                .iter()
-                .filter(|c| c.is_rotation())
-                .map(|c| c.axis());
-            axes.next() == Some(order[0])
-                && axes.next() == Some(order[1])
-                && axes.next() == Some(order[2])
-                && axes.next().is_none()
-        })
+        .map(|j| euler_order(&j.channels) == Some(order))
         .collect();
     let out_c = skeleton.channel_count();
     let mut values = Vec::with_capacity(out_c * m.frames());
