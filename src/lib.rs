@@ -16,6 +16,9 @@ pub(crate) mod csv_records;
 // Shared: `sha256:` content ids (database, model, sources).
 pub mod digest;
 
+// Shared: quantiles and moments.
+pub mod stats;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 
