@@ -59,6 +59,11 @@ impl ForwardKinematics {
         &self.positions
     }
 
+    /// Global positions from the last call to [`pose`](Self::pose) or [`rest`](Self::rest).
+    pub fn positions(&self) -> &[Vec3] {
+        &self.positions
+    }
+
     /// Global orientations from the last call to [`pose`](Self::pose) or [`rest`](Self::rest).
     pub fn rotations(&self) -> &[Mat3] {
         &self.rotations

@@ -95,6 +95,61 @@ pub fn norm(a: &Vec3) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// The transpose of `m` (the inverse of a rotation).
+pub fn transpose(m: &Mat3) -> Mat3 {
+    std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
+}
+
+/// `a` scaled to unit length (`a` itself when it is zero).
+pub fn unit(a: &Vec3) -> Vec3 {
+    let n = norm(a);
+    if n > 0.0 { scale(a, 1.0 / n) } else { *a }
+}
+
+/// `a · k`.
+pub fn scale(a: &Vec3, k: f64) -> Vec3 {
+    [a[0] * k, a[1] * k, a[2] * k]
+}
+
+/// `a + b`.
+pub fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+/// Rotation by `rad` radians about the unit vector `axis` (Rodrigues' formula).
+pub fn rotation_about(axis: &Vec3, rad: f64) -> Mat3 {
+    let (s, c) = rad.sin_cos();
+    let [x, y, z] = *axis;
+    let t = 1.0 - c;
+    [
+        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
+    ]
+}
+
+/// The smallest rotation taking the direction `from` to the direction `to` (neither zero);
+/// for opposite directions, a half turn about an axis perpendicular to both.
+pub fn rotation_between(from: &Vec3, to: &Vec3) -> Mat3 {
+    let (a, b) = (unit(from), unit(to));
+    let axis = cross(&a, &b);
+    let sin = norm(&axis);
+    let cos = dot(&a, &b);
+    if sin > 1e-12 {
+        return rotation_about(&scale(&axis, 1.0 / sin), sin.atan2(cos));
+    }
+    if cos > 0.0 {
+        return IDENTITY;
+    }
+    // Opposite: any perpendicular axis; the one from the smallest component of `a` is stable.
+    let k = (0..3)
+        .min_by(|&i, &j| a[i].abs().total_cmp(&a[j].abs()))
+        .expect("three components");
+    let mut e = [0.0; 3];
+    e[k] = 1.0;
+    rotation_about(&unit(&cross(&a, &e)), std::f64::consts::PI)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,6 +185,21 @@ mod tests {
                     "{axes:?} {a:?} -> {back:?}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_rotation_between_two_directions_takes_one_to_the_other() {
+        for (a, b) in [
+            ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            ([0.3, -0.2, 0.9], [-0.5, 0.1, 0.2]),
+            ([0.0, 0.0, 2.0], [0.0, 0.0, -1.0]),
+            ([1.0, 1.0, 0.0], [1.0, 1.0, 0.0]),
+        ] {
+            let r = rotation_between(&a, &b);
+            let got = apply(&r, &unit(&a));
+            assert!((0..3).all(|k| (got[k] - unit(&b)[k]).abs() < 1e-12), "{a:?} {b:?}");
+            assert!(close(&mul(&r, &transpose(&r)), &IDENTITY));
         }
     }
 
