@@ -223,6 +223,10 @@ pub struct TuningArgs {
     /// Only strokes of this speaker of the database.
     #[arg(long)]
     speaker: Option<String>,
+    /// Only strokes with one of these labels, comma-separated (e.g. `beat,palm_up`; `db
+    /// inspect` lists a database's labels).
+    #[arg(long, value_name = "LIST")]
+    labels: Option<String>,
     /// Multiplier of the predicted velocity before the search (0–10).
     #[arg(long, default_value_t = 1.0)]
     scale_velocity: f64,
@@ -270,6 +274,14 @@ impl TuningArgs {
                 MatchModeArg::Distance => MatchMode::Distance,
             },
             speaker: self.speaker.clone(),
+            labels: match &self.labels {
+                None => None,
+                Some(list) => Some(crate::pipeline::parse_labels(list).ok_or_else(|| {
+                    Failure::input(anyhow::anyhow!(
+                        "--labels: expected comma-separated labels such as beat,palm_up, found {list:?}"
+                    ))
+                })?),
+            },
             scale: [
                 self.scale_velocity,
                 self.scale_acceleration,

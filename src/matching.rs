@@ -64,6 +64,8 @@ pub struct StrokeColumns<'a> {
     pub duration_s: &'a [f32],
     /// Speaker id of each stroke.
     pub speaker: &'a [u32],
+    /// Label id of each stroke (`db::NO_LABEL` for none).
+    pub label: &'a [u32],
 }
 
 impl StrokeColumns<'_> {
@@ -87,6 +89,9 @@ pub struct Query<'a> {
     pub max_duration_s: f64,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<u32>,
+    /// Only strokes whose label id `l` has `labels[l]` set, when set (a stroke without a
+    /// label, or with an id past the slice, is filtered out).
+    pub labels: Option<&'a [bool]>,
     /// Strokes already used in this request (`used[g]`), or empty for none.
     pub used: &'a [bool],
     /// Never reuse a stroke: used strokes are filtered out instead of ranked last.
@@ -198,6 +203,8 @@ pub struct RankIndex {
     rows: Vec<u32>,
     /// Speaker of each position.
     speakers: Vec<u32>,
+    /// Label of each position.
+    labels: Vec<u32>,
     /// Grid levels and known weight of each position.
     strokes: Vec<PackedStroke>,
     /// The parameters some stroke knows, ascending: the slots of a [`PackedStroke`] and of the
@@ -290,6 +297,7 @@ impl RankIndex {
             durations_s: order.iter().map(|&g| table.duration_s[g]).collect(),
             rows: order.iter().map(|&g| g as u32).collect(),
             speakers: order.iter().map(|&g| table.speaker[g]).collect(),
+            labels: order.iter().map(|&g| table.label[g]).collect(),
             strokes,
             parameters,
             block_len,
@@ -451,7 +459,9 @@ impl Matcher {
     fn rank_candidates(&mut self, index: &RankIndex, query: &Query<'_>, out: &mut Vec<Candidate>) {
         let range = index.duration_range(query.max_duration_s);
         // No-repeat filters nothing when nothing is used.
-        let only_duration = query.speaker.is_none() && (!query.no_repeat || query.used.is_empty());
+        let only_duration = query.speaker.is_none()
+            && query.labels.is_none()
+            && (!query.no_repeat || query.used.is_empty());
         self.best.clear();
         if only_duration {
             // The filtered strokes are the range: counts from the stored prefixes, one
@@ -474,6 +484,7 @@ impl Matcher {
                 range
                     .filter(|&i| {
                         query.speaker.is_none_or(|s| index.speakers[i] == s)
+                            && label_allowed(query.labels, index.labels[i])
                             && !(query.no_repeat && is_used(query.used, index.rows[i] as usize))
                     })
                     .map(|i| i as u32),
@@ -545,6 +556,11 @@ impl Matcher {
         }
         sum * RENORMALISATION[known]
     }
+}
+
+/// Whether a stroke of label id `label` passes the label filter.
+fn label_allowed(labels: Option<&[bool]>, label: u32) -> bool {
+    labels.is_none_or(|allowed| allowed.get(label as usize).copied().unwrap_or(false))
 }
 
 fn is_used(used: &[bool], row: usize) -> bool {
@@ -677,6 +693,7 @@ fn distance_candidates(table: &StrokeColumns<'_>, query: &Query<'_>, out: &mut V
         let duration = f64::from(table.duration_s[g]);
         if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
             || query.speaker.is_some_and(|s| table.speaker[g] != s)
+            || !label_allowed(query.labels, table.label[g])
             || (query.no_repeat && is_used(query.used, g))
         {
             continue;
@@ -855,6 +872,7 @@ mod tests {
         normalized: [Vec<f32>; 5],
         duration_s: Vec<f32>,
         speaker: Vec<u32>,
+        label: Vec<u32>,
     }
 
     impl Table {
@@ -863,6 +881,7 @@ mod tests {
                 normalized: std::array::from_fn(|p| self.normalized[p].as_slice()),
                 duration_s: &self.duration_s,
                 speaker: &self.speaker,
+                label: &self.label,
             }
         }
     }
@@ -880,6 +899,7 @@ mod tests {
                 d >= MIN_STROKE_S
                     && d <= query.max_duration_s
                     && query.speaker.is_none_or(|s| table.speaker[g] == s)
+                    && query.labels.is_none_or(|l| l.get(table.label[g] as usize) == Some(&true))
                     && !(query.no_repeat && used(g))
             })
             .collect();
@@ -972,8 +992,10 @@ mod tests {
                 proptest::array::uniform5(proptest::bool::weighted(0.2)),
                 proptest::collection::vec(duration(), n),
                 proptest::collection::vec(0u32..3, n),
+                // Labels 0–2 and strokes without one.
+                proptest::collection::vec(prop_oneof![3 => 0u32..3, 1 => Just(u32::MAX)], n),
             )
-                .prop_map(|(mut normalized, lacking, duration_s, speaker)| {
+                .prop_map(|(mut normalized, lacking, duration_s, speaker, label)| {
                     for (column, lacking) in normalized.iter_mut().zip(lacking) {
                         if lacking {
                             column.fill(f32::NAN);
@@ -983,6 +1005,7 @@ mod tests {
                         normalized,
                         duration_s,
                         speaker,
+                        label,
                     }
                 })
         })
@@ -1005,6 +1028,7 @@ mod tests {
                 1 => Just(f64::from(0.2f32)),
             ],
             speaker in proptest::option::of(0u32..3),
+            labels in proptest::option::of(proptest::collection::vec(any::<bool>(), 0..4)),
             used_seed in any::<u64>(),
             used_density in 0u32..4,
             no_repeat in any::<bool>(),
@@ -1023,6 +1047,7 @@ mod tests {
                 target,
                 max_duration_s,
                 speaker,
+                labels: labels.as_deref(),
                 used: &used,
                 no_repeat,
                 mode: if distance { MatchMode::Distance } else { MatchMode::Rank },
@@ -1055,11 +1080,13 @@ mod tests {
             }),
             duration_s: (0..n).map(|g| 0.3 + g as f32 / n as f32).collect(),
             speaker: vec![0; n],
+            label: vec![0; n],
         };
         let query = Query {
             target: [1.0; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1087,11 +1114,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 6],
             speaker: vec![0; 6],
+            label: vec![0; 6],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1127,11 +1156,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 3],
             speaker: vec![0; 3],
+            label: vec![0; 3],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1154,12 +1185,14 @@ mod tests {
             normalized: std::array::from_fn(|_| vec![0.5, 0.9]),
             duration_s: vec![1.0; 2],
             speaker: vec![0; 2],
+            label: vec![0; 2],
         };
         let used = [true, false];
         let mut query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &used,
             no_repeat: false,
             mode: MatchMode::Distance,

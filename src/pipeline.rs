@@ -36,6 +36,8 @@ pub struct GenerateRequest {
     pub match_mode: MatchMode,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<String>,
+    /// Only strokes with one of these labels, when set (`labels=beat,palm_up`).
+    pub labels: Option<Vec<String>>,
     /// Multipliers of the predictions before search (0–10), in the parameters' order.
     pub scale: [f64; 5],
     /// Never reuse a stroke within the request.
@@ -55,6 +57,7 @@ impl Default for GenerateRequest {
             peak_min_distance_s: 1.1,
             match_mode: MatchMode::Rank,
             speaker: None,
+            labels: None,
             scale: [1.0; 5],
             no_repeat: false,
             fps: None,
@@ -62,6 +65,13 @@ impl Default for GenerateRequest {
             max_audio_s: 600.0,
         }
     }
+}
+
+/// A `labels` list (`beat,palm_up`): comma-separated, each label trimmed and non-empty;
+/// `None` for an empty list or an empty label.
+pub fn parse_labels(list: &str) -> Option<Vec<String>> {
+    let labels: Vec<String> = list.split(',').map(|l| l.trim().to_owned()).collect();
+    labels.iter().all(|l| !l.is_empty()).then_some(labels)
 }
 
 /// The names of the scale settings, in the parameters' order (`scale_velocity` …).
@@ -82,6 +92,7 @@ impl GenerateRequest {
             peak_min_distance_s: self.peak_min_distance_s,
             no_repeat: self.no_repeat,
             speaker: self.speaker.clone(),
+            labels: self.labels.clone(),
             seed: self.seed,
             scale: (self.scale != [1.0; 5])
                 .then(|| ParameterValues::from_array(self.scale, &[true; 5])),
@@ -144,6 +155,14 @@ pub enum PipelineError {
         /// The name asked for.
         found: String,
         /// The speakers there are, comma-separated.
+        known: String,
+    },
+    /// `labels` names a label the database does not have.
+    #[error("unknown label {found:?}; the database has: {known}")]
+    UnknownLabel {
+        /// The label asked for.
+        found: String,
+        /// The labels there are, comma-separated (`none` for a database without labels).
         known: String,
     },
     /// A failure inside the engine (never the request's fault).
@@ -377,6 +396,26 @@ impl<D: AsRef<[u8]>> Engine<D> {
                     })?,
             ),
         };
+        let labels = match &request.labels {
+            None => None,
+            Some(wanted) => {
+                let mut allowed = vec![false; meta.labels.len()];
+                for name in wanted {
+                    let id = meta.labels.iter().position(|l| l == name).ok_or_else(|| {
+                        PipelineError::UnknownLabel {
+                            found: name.clone(),
+                            known: if meta.labels.is_empty() {
+                                "none".to_owned()
+                            } else {
+                                meta.labels.join(", ")
+                            },
+                        }
+                    })?;
+                    allowed[id] = true;
+                }
+                Some(allowed)
+            }
+        };
         let duration_s = clip.duration_s();
         // The database's rate by default, within the range a request may ask for.
         let fps = request
@@ -450,6 +489,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 target,
                 max_duration_s,
                 speaker,
+                labels: labels.as_deref(),
                 used: &used,
                 no_repeat: request.no_repeat,
                 mode: request.match_mode,
@@ -672,6 +712,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 gesture_id: c.gesture,
                 source: entry.source,
                 speaker: entry.speaker,
+                label: entry.label,
                 hand: entry.hand,
                 params: entry.normalized,
                 raw: entry.raw,
@@ -688,6 +729,7 @@ fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
         normalized: std::array::from_fn(|p| db.normalized(Parameter::ALL[p])),
         duration_s: db.durations_s(),
         speaker: db.speaker_ids(),
+        label: db.label_ids(),
     }
 }
 

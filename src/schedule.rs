@@ -83,6 +83,9 @@ pub struct Settings {
     /// The speaker filter, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speaker: Option<String>,
+    /// The label filter, when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub labels: Option<Vec<String>>,
     /// The seed, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
@@ -144,6 +147,9 @@ pub struct Match {
     pub source: String,
     /// Its speaker.
     pub speaker: String,
+    /// Its label (the gesture kind), when the database gives it one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     /// The active hand.
     pub hand: Hand,
     /// Its normalised parameters.

@@ -793,3 +793,139 @@ fn plan_length(plan: &ArmPlan) -> f64 {
     }
     len
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::motion::{BodyTrack, JointMap, Unit, rig};
+    use crate::params;
+
+    fn standard() -> (Motion, JointRoles, BodySpace) {
+        let rig = rig::t_pose(1.0 / 30.0);
+        let roles = JointMap::default().resolve(rig.skeleton()).unwrap();
+        let space = BodySpace::resolve(&rig, Some(Unit::Cm), None).unwrap();
+        (rig, roles, space)
+    }
+
+    fn small(count: usize, seed: u64) -> Generated {
+        let (rig, roles, space) = standard();
+        let settings = Settings {
+            count,
+            seed,
+            strokes_per_take: 10,
+        };
+        generate(&rig, &roles, &space, &settings).unwrap()
+    }
+
+    #[test]
+    fn the_minimum_jerk_profile_is_flash_and_hogans() {
+        assert_eq!(minimum_jerk(0.0), 0.0);
+        assert_eq!(minimum_jerk(1.0), 1.0);
+        assert!((minimum_jerk(0.5) - 0.5).abs() < 1e-12);
+        // Peak speed 1.875 × the mean, at the middle; zero speed at both ends.
+        let h = 1e-6;
+        let speed = |t: f64| (minimum_jerk(t + h) - minimum_jerk(t - h)) / (2.0 * h);
+        assert!((speed(0.5) - 1.875).abs() < 1e-6);
+        assert!(speed(h) < 1e-4 && speed(1.0 - h) < 1e-4);
+        // The skewed profile stays monotone and moves the peak.
+        assert!(warp(0.3, 0.6) > 0.3 && warp(0.3, -0.6) < 0.3);
+    }
+
+    #[test]
+    fn the_ik_reaches_its_target_at_the_asked_swivel() {
+        let (rig, roles, space) = standard();
+        let mut poser = Poser::new(rig.skeleton(), rig.frame(0), &roles, &space).unwrap();
+        let gesture_space = GestureSpace::new(poser.shoulders(), 1.0);
+        let mut frame = vec![0.0; poser.channels()];
+        for (wrist, swivel) in [([0.1, -0.3, 0.3], 20.0), ([0.25, -0.2, 0.35], 60.0)] {
+            let arm = ArmPose {
+                wrist,
+                swivel_deg: swivel,
+                palm_deg: 180.0,
+                opening: 1.0,
+                point: 0.0,
+            };
+            let pose = BodyPose {
+                arms: [arm, gesture_space.rest()[1]],
+                lean_deg: 0.0,
+                turn_deg: 0.0,
+                nod_deg: 0.0,
+            };
+            poser.pose(&pose, &mut frame);
+            let m = Motion::new(rig.skeleton().clone(), 1.0 / 30.0, frame.clone()).unwrap();
+            let track = BodyTrack::new(&m, &roles, &space);
+            let left = &track.left;
+            // The wrist in gesture space: relative to the shoulders' midpoint, x outward (left).
+            let mid_y = (left.shoulder[0][1] + track.right.shoulder[0][1]) / 2.0;
+            let got = [left.wrist[0][0], left.wrist[0][1] - mid_y, left.wrist[0][2]];
+            for k in 0..3 {
+                assert!((got[k] - wrist[k]).abs() < 1e-3, "{got:?} vs {wrist:?}");
+            }
+            let measured =
+                params::swivel_angle(&left.shoulder[0], &left.elbow[0], &left.wrist[0]).unwrap();
+            assert!((measured - swivel).abs() < 0.1, "{measured} vs {swivel}");
+        }
+    }
+
+    #[test]
+    fn no_hand_rises_above_the_shoulders_and_speeds_stay_capped() {
+        let (rig, roles, space) = standard();
+        let g = small(60, 7);
+        let fps = rig.fps();
+        for (_, take) in &g.takes {
+            let track = BodyTrack::new(take, &roles, &space);
+            for arm in [&track.left, &track.right] {
+                for f in 0..track.frames {
+                    assert!(arm.wrist[f][1] < arm.shoulder[f][1] - 0.03, "frame {f}");
+                }
+                let peak = arm
+                    .wrist
+                    .windows(2)
+                    .map(|w| norm(&sub(&w[1], &w[0])) * fps)
+                    .fold(0.0, f64::max);
+                // The planned cap plus what sampling at 30 fps and the trunk add.
+                assert!(peak < MAX_STROKE_PEAK_M_S * 1.15, "peak {peak} m/s");
+            }
+        }
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_motion_and_another_seed_another() {
+        let (a, b, c) = (small(12, 3), small(12, 3), small(12, 4));
+        assert_eq!(a.strokes, b.strokes);
+        assert_eq!(a.takes[0].1, b.takes[0].1);
+        assert_ne!(a.takes[0].1, c.takes[0].1);
+        // Every kind is drawn in a modest database, and no two strokes are the same.
+        let many = small(200, 1);
+        for kind in Kind::ALL {
+            assert!(many.strokes.iter().any(|s| s.kind == kind), "{kind:?}");
+        }
+        let csv = strokes_csv(&many.strokes);
+        assert!(csv.starts_with("file,start_s,end_s,hand,speaker,label\n"));
+        assert_eq!(csv.lines().count(), 201);
+    }
+
+    #[test]
+    fn fingers_curl_with_the_hand_opening() {
+        let (rig, roles, space) = standard();
+        let mut poser = Poser::new(rig.skeleton(), rig.frame(0), &roles, &space).unwrap();
+        let rest = GestureSpace::new(poser.shoulders(), 1.0).rest();
+        let opening = |o: f64, poser: &mut Poser| {
+            let mut arms = rest;
+            arms[0].opening = o;
+            let mut frame = vec![0.0; poser.channels()];
+            let pose = BodyPose {
+                arms,
+                lean_deg: 0.0,
+                turn_deg: 0.0,
+                nod_deg: 0.0,
+            };
+            poser.pose(&pose, &mut frame);
+            let m = Motion::new(rig.skeleton().clone(), 1.0 / 30.0, frame).unwrap();
+            params::hand_opening(&BodyTrack::new(&m, &roles, &space).left, 0, 0)
+        };
+        let (open, closed) = (opening(1.0, &mut poser), opening(0.0, &mut poser));
+        assert!((open - 1.0).abs() < 1e-6, "{open}");
+        assert!(closed < 0.7, "{closed}");
+    }
+}
