@@ -10,6 +10,12 @@
 #![warn(missing_docs)]
 #![deny(unsafe_code)]
 
+// Input plumbing: CSV records that know where each field is, for every CSV reader.
+pub(crate) mod csv_records;
+
+// Shared: `sha256:` content ids (database, model, sources).
+pub mod digest;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 
@@ -51,6 +57,9 @@ pub mod synth;
 
 // Output: the Schedule JSON.
 pub mod schedule;
+
+// The default database and model compiled into the binary; where a command takes them from.
+pub mod builtin;
 
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;

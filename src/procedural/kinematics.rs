@@ -14,12 +14,52 @@
 //! - Fingers curl toward the palm about one axis per finger (relaxed, open or closed from the
 //!   hand opening); an index finger can stay extended for pointing.
 
+use glam::{DMat3, DQuat, DVec3};
+
+use crate::motion::euler::to_euler;
 use crate::motion::fk::{ForwardKinematics, local_transform};
-use crate::motion::rotation::{
-    Mat3, Vec3, add, apply, cross, dot, mul, norm, rotation_about, rotation_between, scale, sub,
-    to_euler, transpose, unit,
-};
 use crate::motion::{ArmRoles, BodySpace, JointRoles, Skeleton};
+
+type Vec3 = DVec3;
+type Mat3 = DMat3;
+
+fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    *a + *b
+}
+fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
+    *a - *b
+}
+fn scale(a: &Vec3, k: f64) -> Vec3 {
+    *a * k
+}
+fn dot(a: &Vec3, b: &Vec3) -> f64 {
+    a.dot(*b)
+}
+fn cross(a: &Vec3, b: &Vec3) -> Vec3 {
+    a.cross(*b)
+}
+fn norm(a: &Vec3) -> f64 {
+    a.length()
+}
+fn unit(a: &Vec3) -> Vec3 {
+    a.normalize_or_zero()
+}
+fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    *a * *b
+}
+fn apply(m: &Mat3, v: &Vec3) -> Vec3 {
+    *m * *v
+}
+fn transpose(m: &Mat3) -> Mat3 {
+    m.transpose()
+}
+fn rotation_about(axis: &Vec3, rad: f64) -> Mat3 {
+    DMat3::from_axis_angle(*axis, rad)
+}
+/// The smallest rotation taking the direction `from` to the direction `to`.
+fn rotation_between(from: &Vec3, to: &Vec3) -> Mat3 {
+    DMat3::from_quat(DQuat::from_rotation_arc(unit(from), unit(to)))
+}
 
 /// Why a skeleton cannot be posed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -46,7 +86,7 @@ pub enum PoseError {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmPose {
     /// The wrist, gesture space.
-    pub wrist: Vec3,
+    pub wrist: [f64; 3],
     /// Elbow swivel angle, degrees (0 = lowest).
     pub swivel_deg: f64,
     /// Palm direction, degrees: 0 down, 90 facing the body's midline, 180 up.
@@ -107,7 +147,7 @@ pub struct Poser {
     units_per_m: f64,
     arms: [Arm; 2],
     /// Shoulders in gesture space (left, right), bind pose.
-    shoulders: [Vec3; 2],
+    shoulders: [[f64; 3]; 2],
     spine: Vec<usize>,
     head: Vec<usize>,
 }
@@ -139,7 +179,7 @@ impl Poser {
                 local_transform(joint, &bind[first..first + joint.channels.len()]).0
             })
             .collect();
-        let mut up = [0.0; 3];
+        let mut up = DVec3::ZERO;
         up[space.up.index()] = 1.0;
         let (ls, rs) = (positions[roles.left.shoulder], positions[roles.right.shoulder]);
         let across = sub(&ls, &rs);
@@ -275,7 +315,7 @@ impl Poser {
     }
 
     /// Shoulder positions in gesture space (left, right), each in its own arm's outward x.
-    pub fn shoulders(&self) -> [Vec3; 2] {
+    pub fn shoulders(&self) -> [[f64; 3]; 2] {
         self.shoulders
     }
 
@@ -290,7 +330,7 @@ impl Poser {
     }
 
     /// File coordinates of a gesture-space point of the arm on `side` (+1 left, −1 right).
-    fn to_file(&self, p: &Vec3, side: f64) -> Vec3 {
+    fn to_file(&self, p: &[f64; 3], side: f64) -> Vec3 {
         let d = add(
             &add(
                 &scale(&self.lateral, side * p[0]),
@@ -324,7 +364,7 @@ impl Poser {
         }
 
         // Upper arms, then forearms (each aim needs the pose above it), then hands and fingers.
-        let mut wrists = [[0.0; 3]; 2];
+        let mut wrists = [DVec3::ZERO; 2];
         self.fk.pose(&self.skeleton, out);
         for (a, arm_pose) in pose.arms.iter().enumerate() {
             let arm = &self.arms[a];
@@ -431,7 +471,7 @@ impl Poser {
         let rotations = self.fk.rotations();
         let parent = self.skeleton.joints()[j]
             .parent
-            .map_or(crate::motion::rotation::IDENTITY, |p| rotations[p]);
+            .map_or(DMat3::IDENTITY, |p| rotations[p]);
         let world = rotations[j];
         let local = mul(&transpose(&parent), &mul(&q, &world));
         set_rotation(&self.skeleton, j, &local, out);
@@ -441,7 +481,7 @@ impl Poser {
     fn rotate_about_world(&self, j: usize, q: &Mat3, out: &mut [f64]) {
         let parent = self.skeleton.joints()[j]
             .parent
-            .map_or(crate::motion::rotation::IDENTITY, |p| self.bind_world[p]);
+            .map_or(DMat3::IDENTITY, |p| self.bind_world[p]);
         let local = mul(
             &mul(&mul(&transpose(&parent), q), &parent),
             &self.bind_local[j],

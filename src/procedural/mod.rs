@@ -21,7 +21,20 @@ pub mod kinematics;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::motion::rotation::{Vec3, add, norm, scale, sub};
+type Vec3 = [f64; 3];
+
+fn add(a: &Vec3, b: &Vec3) -> Vec3 {
+    std::array::from_fn(|k| a[k] + b[k])
+}
+fn sub(a: &Vec3, b: &Vec3) -> Vec3 {
+    std::array::from_fn(|k| a[k] - b[k])
+}
+fn scale(a: &Vec3, s: f64) -> Vec3 {
+    a.map(|x| x * s)
+}
+fn norm(a: &Vec3) -> f64 {
+    a.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
 use crate::motion::{BodySpace, JointRoles, Motion, MotionError};
 use crate::segment::Hand;
 use kinematics::{ArmPose, BodyPose, PoseError, Poser};
@@ -607,7 +620,7 @@ fn path_peak_speed(plan: &ArmPlan, stroke_s: f64) -> f64 {
 }
 
 fn unit_of(v: Vec3) -> Vec3 {
-    crate::motion::rotation::unit(&v)
+    scale(&v, 1.0 / norm(&v))
 }
 
 /// A take being laid out: per arm a list of (start frame, frames, from, move), and the trunk's
@@ -856,13 +869,13 @@ mod tests {
             let track = BodyTrack::new(&m, &roles, &space);
             let left = &track.left;
             // The wrist in gesture space: relative to the shoulders' midpoint, x outward (left).
-            let mid_y = (left.shoulder[0][1] + track.right.shoulder[0][1]) / 2.0;
-            let got = [left.wrist[0][0], left.wrist[0][1] - mid_y, left.wrist[0][2]];
+            let mid_y = (left.shoulder[0].y + track.right.shoulder[0].y) / 2.0;
+            let got = [left.wrist[0].x, left.wrist[0].y - mid_y, left.wrist[0].z];
             for k in 0..3 {
                 assert!((got[k] - wrist[k]).abs() < 1e-3, "{got:?} vs {wrist:?}");
             }
             let measured =
-                params::swivel_angle(&left.shoulder[0], &left.elbow[0], &left.wrist[0]).unwrap();
+                params::swivel_angle(left.shoulder[0], left.elbow[0], left.wrist[0]).unwrap();
             assert!((measured - swivel).abs() < 0.1, "{measured} vs {swivel}");
         }
     }
@@ -876,12 +889,12 @@ mod tests {
             let track = BodyTrack::new(take, &roles, &space);
             for arm in [&track.left, &track.right] {
                 for f in 0..track.frames {
-                    assert!(arm.wrist[f][1] < arm.shoulder[f][1] - 0.03, "frame {f}");
+                    assert!(arm.wrist[f].y < arm.shoulder[f].y - 0.03, "frame {f}");
                 }
                 let peak = arm
                     .wrist
                     .windows(2)
-                    .map(|w| norm(&sub(&w[1], &w[0])) * fps)
+                    .map(|w| (w[1] - w[0]).length() * fps)
                     .fold(0.0, f64::max);
                 // The planned cap plus what sampling at 30 fps and the trunk add.
                 assert!(peak < MAX_STROKE_PEAK_M_S * 1.15, "peak {peak} m/s");
