@@ -259,7 +259,13 @@ fn describe_start(bytes: &[u8]) -> String {
     let hex: Vec<String> = head.iter().map(|b| format!("{b:02x}")).collect();
     let text: String = head
         .iter()
-        .map(|&b| if b.is_ascii_graphic() || b == b' ' { char::from(b) } else { '.' })
+        .map(|&b| {
+            if b.is_ascii_graphic() || b == b' ' {
+                char::from(b)
+            } else {
+                '.'
+            }
+        })
         .collect();
     format!("it starts with bytes {} ({text:?})", hex.join(" "))
 }

@@ -839,10 +839,16 @@ fn db_procedural(args: &DbProceduralArgs) -> Result<(), Failure> {
         .chain([args.output.join("strokes.csv")])
         .collect();
     for ((_, take), path) in generated.takes.iter().zip(&paths) {
-        staged.push(Staged::new(path, motion::bvh::write_as_read(take).as_bytes())?);
+        staged.push(Staged::new(
+            path,
+            motion::bvh::write_as_read(take).as_bytes(),
+        )?);
     }
     let csv = procedural::strokes_csv(&generated.strokes);
-    staged.push(Staged::new(paths.last().expect("the CSV path"), csv.as_bytes())?);
+    staged.push(Staged::new(
+        paths.last().expect("the CSV path"),
+        csv.as_bytes(),
+    )?);
     for file in staged {
         file.commit()?;
     }

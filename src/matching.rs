@@ -1056,7 +1056,9 @@ mod tests {
                 d >= MIN_STROKE_S
                     && d <= query.max_duration_s
                     && query.speaker.is_none_or(|s| table.speaker[g] == s)
-                    && query.labels.is_none_or(|l| l.get(table.label[g] as usize) == Some(&true))
+                    && query
+                        .labels
+                        .is_none_or(|l| l.get(table.label[g] as usize) == Some(&true))
                     && !(query.no_repeat && used(g))
             })
             .collect();

@@ -5,7 +5,6 @@
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
-
 use tracing::info_span;
 
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
@@ -320,7 +319,10 @@ impl Engine<TableBytes> {
         db.verify().map_err(db_error)?;
         let model_file;
         let (model_bytes, name): (&[u8], String) = match &model_source {
-            Source::BuiltIn => (builtin::model_bytes(), builtin::model_file_name().to_owned()),
+            Source::BuiltIn => (
+                builtin::model_bytes(),
+                builtin::model_file_name().to_owned(),
+            ),
             Source::File(path) => {
                 model_file = std::fs::read(path).map_err(|e| LoadError::Model {
                     path: path.display().to_string(),

@@ -310,6 +310,7 @@ mod tests {
                 gesture_id: 3,
                 source: "a.bvh".into(),
                 speaker: "s".into(),
+                label: Some("beat".into()),
                 hand: Hand::Right,
                 params: ParameterValues::default(),
                 raw: ParameterValues::default(),

@@ -49,8 +49,12 @@ pub(super) fn decode(
         ..FormatOptions::default()
     };
     let mut reader: Box<dyn FormatReader> = match format {
-        Sniffed::Flac => Box::new(FlacReader::try_new(source, &options).map_err(|e| corrupt(0.0, e))?),
-        Sniffed::Mp3 => Box::new(MpaReader::try_new(source, &options).map_err(|e| corrupt(0.0, e))?),
+        Sniffed::Flac => {
+            Box::new(FlacReader::try_new(source, &options).map_err(|e| corrupt(0.0, e))?)
+        }
+        Sniffed::Mp3 => {
+            Box::new(MpaReader::try_new(source, &options).map_err(|e| corrupt(0.0, e))?)
+        }
         Sniffed::OggVorbis | Sniffed::OggFlac => {
             Box::new(OggReader::try_new(source, &options).map_err(|e| corrupt(0.0, e))?)
         }
@@ -65,11 +69,13 @@ pub(super) fn decode(
         .ok_or(AudioError::NoSamples)?;
     let track_id = track.id;
     let params = track.codec_params.clone();
-    let rate_hz = params.sample_rate.ok_or_else(|| AudioError::CorruptStream {
-        format: name,
-        at_s: 0.0,
-        message: "the stream declares no sample rate".into(),
-    })?;
+    let rate_hz = params
+        .sample_rate
+        .ok_or_else(|| AudioError::CorruptStream {
+            format: name,
+            at_s: 0.0,
+            message: "the stream declares no sample rate".into(),
+        })?;
     super::check_source_rate(rate_hz)?;
     let declared_frames = params.n_frames;
     if let Some(frames) = declared_frames {
@@ -88,7 +94,10 @@ pub(super) fn decode(
     // The most frames the limit allows: decoding stops past it.
     let max_frames = (limits.max_duration_s * f64::from(rate_hz)).ceil() as usize;
     let mut mono: Vec<f32> = Vec::with_capacity(
-        declared_frames.map_or(0, |f| f as usize).min(max_frames.saturating_add(1)).min(1 << 24),
+        declared_frames
+            .map_or(0, |f| f as usize)
+            .min(max_frames.saturating_add(1))
+            .min(1 << 24),
     );
     let mut interleaved: Option<SampleBuffer<f32>> = None;
     let mut channels = 0usize;
@@ -127,9 +136,7 @@ pub(super) fn decode(
             return Err(AudioError::CorruptStream {
                 format: name,
                 at_s: time_s(mono.len()),
-                message: format!(
-                    "the channel count changes from {channels} to {packet_channels}"
-                ),
+                message: format!("the channel count changes from {channels} to {packet_channels}"),
             });
         }
         // One conversion buffer for the whole stream, grown only if a packet is larger than
@@ -140,9 +147,11 @@ pub(super) fn decode(
         };
         buffer.copy_interleaved_ref(audio);
         let inv_channels = 1.0 / channels as f64;
-        mono.extend(buffer.samples().chunks_exact(channels).map(|frame| {
-            (frame.iter().map(|&s| f64::from(s)).sum::<f64>() * inv_channels) as f32
-        }));
+        mono.extend(
+            buffer.samples().chunks_exact(channels).map(|frame| {
+                (frame.iter().map(|&s| f64::from(s)).sum::<f64>() * inv_channels) as f32
+            }),
+        );
         if mono.len() > max_frames {
             return Err(AudioError::TooLong {
                 duration_s: time_s(mono.len()),

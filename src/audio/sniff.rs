@@ -116,9 +116,9 @@ fn ogg_codec(bytes: &[u8]) -> Sniffed {
 /// Where an ID3v2 tag ends (10-byte header, syncsafe size, optional 10-byte footer).
 fn id3v2_end(bytes: &[u8]) -> Option<usize> {
     let header = bytes.get(..10)?;
-    let size = header[6..10]
-        .iter()
-        .try_fold(0usize, |acc, &b| (b < 0x80).then_some(acc << 7 | usize::from(b)))?;
+    let size = header[6..10].iter().try_fold(0usize, |acc, &b| {
+        (b < 0x80).then_some(acc << 7 | usize::from(b))
+    })?;
     let footer = if header[5] & 0x10 != 0 { 10 } else { 0 };
     Some(10 + size + footer)
 }

@@ -643,10 +643,7 @@ pub const MAX_LABEL_LEN: usize = 64;
 /// separator) and no control character.
 fn checked_label(label: &str, line: usize) -> Result<String, MatchError> {
     let l = label.trim();
-    if l.is_empty()
-        || l.len() > MAX_LABEL_LEN
-        || l.chars().any(|c| c == ',' || c.is_control())
-    {
+    if l.is_empty() || l.len() > MAX_LABEL_LEN || l.chars().any(|c| c == ',' || c.is_control()) {
         return Err(MatchError::BadLabel {
             line,
             found: label.chars().take(80).collect(),

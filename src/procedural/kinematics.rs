@@ -65,9 +65,7 @@ fn rotation_between(from: &Vec3, to: &Vec3) -> Mat3 {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PoseError {
     /// A joint the generator rotates lacks three rotation channels.
-    #[error(
-        "joint '{joint}' ({role}): expected three rotation channels to pose it, found {found}"
-    )]
+    #[error("joint '{joint}' ({role}): expected three rotation channels to pose it, found {found}")]
     Channels {
         /// The joint's name.
         joint: String,
@@ -181,7 +179,10 @@ impl Poser {
             .collect();
         let mut up = DVec3::ZERO;
         up[space.up.index()] = 1.0;
-        let (ls, rs) = (positions[roles.left.shoulder], positions[roles.right.shoulder]);
+        let (ls, rs) = (
+            positions[roles.left.shoulder],
+            positions[roles.right.shoulder],
+        );
         let across = sub(&ls, &rs);
         let lateral = unit(&sub(&across, &scale(&up, dot(&across, &up))));
         if norm(&across) < 1e-9 {
@@ -209,7 +210,11 @@ impl Poser {
             check(a.shoulder, "shoulder")?;
             check(a.elbow, "elbow")?;
             check(a.wrist, "wrist")?;
-            let (s, e, w) = (positions[a.shoulder], positions[a.elbow], positions[a.wrist]);
+            let (s, e, w) = (
+                positions[a.shoulder],
+                positions[a.elbow],
+                positions[a.wrist],
+            );
             let (upper, fore) = (norm(&sub(&e, &s)), norm(&sub(&w, &e)));
             if upper < 1e-6 || fore < 1e-6 {
                 return Err(PoseError::Degenerate(format!(
@@ -277,7 +282,13 @@ impl Poser {
         let mut spine = Vec::new();
         let mut node = skeleton.joints()[top].parent;
         while let Some(j) = node.filter(|&j| j != roles.hips) {
-            if skeleton.joints()[j].channels.iter().filter(|c| c.is_rotation()).count() == 3 {
+            if skeleton.joints()[j]
+                .channels
+                .iter()
+                .filter(|c| c.is_rotation())
+                .count()
+                == 3
+            {
                 spine.push(j);
             }
             node = skeleton.joints()[j].parent;
@@ -332,10 +343,7 @@ impl Poser {
     /// File coordinates of a gesture-space point of the arm on `side` (+1 left, −1 right).
     fn to_file(&self, p: &[f64; 3], side: f64) -> Vec3 {
         let d = add(
-            &add(
-                &scale(&self.lateral, side * p[0]),
-                &scale(&self.up, p[1]),
-            ),
+            &add(&scale(&self.lateral, side * p[0]), &scale(&self.up, p[1])),
             &scale(&self.forward, p[2]),
         );
         add(&self.origin, &scale(&d, self.units_per_m))
@@ -391,10 +399,7 @@ impl Poser {
             let align = rotation_between(&arm.fore_bind, &fore);
             let palm_now = apply(&align, &arm.palm_bind);
             let (s, c) = arm_pose.palm_deg.to_radians().sin_cos();
-            let wanted = add(
-                &scale(&self.up, -c),
-                &scale(&self.lateral, -arm.side * s),
-            );
+            let wanted = add(&scale(&self.up, -c), &scale(&self.lateral, -arm.side * s));
             let twist = signed_angle_about(&fore, &palm_now, &wanted);
             let hand = mul(&mul(&rotation_about(&fore, twist), &align), &arm.hand_bind);
             let parent = self.skeleton.joints()[arm.wrist]
@@ -459,14 +464,7 @@ impl Poser {
     }
 
     /// Rotates joint `j` so that the bone from `from` toward `current` points at `target`.
-    fn aim(
-        &self,
-        j: usize,
-        from: &Vec3,
-        current: &Vec3,
-        target: &Vec3,
-        out: &mut [f64],
-    ) {
+    fn aim(&self, j: usize, from: &Vec3, current: &Vec3, target: &Vec3, out: &mut [f64]) {
         let q = rotation_between(&sub(current, from), &sub(target, from));
         let rotations = self.fk.rotations();
         let parent = self.skeleton.joints()[j]
@@ -513,7 +511,11 @@ fn set_rotation(skeleton: &Skeleton, j: usize, local: &Mat3, out: &mut [f64]) {
     let joint = &skeleton.joints()[j];
     let first = skeleton.first_channel(j);
     let mut slots = [(0usize, 0usize); 3];
-    let rotations = joint.channels.iter().enumerate().filter(|(_, c)| c.is_rotation());
+    let rotations = joint
+        .channels
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.is_rotation());
     for (slot, (k, c)) in slots.iter_mut().zip(rotations) {
         *slot = (first + k, c.axis());
     }

@@ -60,7 +60,9 @@ pub enum ApiError {
         message: String,
     },
     /// 400 `empty_body`: no audio in the request.
-    #[error("the request body is empty; send the audio file as the body or as multipart field `audio`")]
+    #[error(
+        "the request body is empty; send the audio file as the body or as multipart field `audio`"
+    )]
     EmptyBody,
     /// 400 `invalid_multipart`: a multipart body that cannot be read or lacks the `audio` field.
     #[error("{0}")]
