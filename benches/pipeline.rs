@@ -48,7 +48,11 @@ fn query(c: &mut Criterion) {
         (23_700, None, None),
         (1_000_000, None, None),
         (23_700, Some(0), None),
-        (23_700, None, Some(vec![true, true, false, false, false, false])),
+        (
+            23_700,
+            None,
+            Some(vec![true, true, false, false, false, false]),
+        ),
     ];
     for (n, speaker, label_filter) in cases {
         let t = table(n);

@@ -51,7 +51,11 @@ fn synthetic_table(n: usize) -> (Vec<u8>, Vec<StrokeRow>, Motion) {
         let row = StrokeRow {
             source: 0,
             speaker: (i % 2) as u32,
-            label: if i % 4 == 0 { 0 } else { expressgesture::db::NO_LABEL },
+            label: if i % 4 == 0 {
+                0
+            } else {
+                expressgesture::db::NO_LABEL
+            },
             hand: if i % 3 == 0 { Hand::Left } else { Hand::Right },
             start_frame: start,
             end_frame: end,
