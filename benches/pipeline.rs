@@ -79,11 +79,8 @@ fn query(c: &mut Criterion) {
 
 fn generate(c: &mut Criterion) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let engine = Engine::load(
-        &root.join("db/default.egdb"),
-        &root.join("models/prior.json"),
-    )
-    .expect("the default database and model load");
+    let engine = Engine::load(root.join("db/default.egdb"), root.join("models/prior.json"))
+        .expect("the default database and model load");
     let mut group = c.benchmark_group("generate");
     group.sample_size(10);
     for seconds in [60, 300] {

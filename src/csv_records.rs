@@ -244,7 +244,10 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn all(mut records: Records<'_>) -> Result<Vec<Vec<(String, usize, usize)>>, SyntaxError> {
+    /// A field's text, line and column.
+    type Placed = (String, usize, usize);
+
+    fn all(mut records: Records<'_>) -> Result<Vec<Vec<Placed>>, SyntaxError> {
         let mut out = Vec::new();
         while let Some(record) = records.next_filled_record() {
             out.push(

@@ -5,7 +5,6 @@
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
-
 use tracing::info_span;
 
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};

@@ -100,12 +100,15 @@ mod tests {
         [2, 1, 0],
     ];
 
+    /// (order, angles, round trip in that order, round trip from the next order), as below.
+    type OldResult = ([usize; 3], [f64; 3], [u64; 3], [u64; 3]);
+
     /// Written down from the hand-written `Mat3` module this one replaced (commit b45cd56):
     /// (order, angles, to_euler(order, from_euler(order, angles)) as bits,
     /// to_euler(order, from_euler(order rotated by one, angles)) as bits). Poses 4–7 are at or
     /// within 1e-7° of gimbal lock.
     #[rustfmt::skip]
-    const OLD_RESULTS: [([usize; 3], [f64; 3], [u64; 3], [u64; 3]); 48] = [
+    const OLD_RESULTS: [OldResult; 48] = [
         ([0, 1, 2], [10.0, 20.0, 30.0], [0x4024000000000000, 0x4034000000000000, 0x403dffffffffffff], [0x402c42df7be60753, 0x404078ffa875052a, 0x40266caf5175a7e2]),
         ([0, 1, 2], [-170.0, 80.0, 45.0], [0xc065400000000000, 0x4053ffffffffffff, 0x4046800000000000], [0xc0536c95c054dee3, 0xc04b683414872844, 0xc06620033486c658]),
         ([0, 1, 2], [95.0, -60.0, -120.0], [0x4057c00000000000, 0xc04dffffffffffff, 0xc05dffffffffffff], [0x405ab6f30bc81f6e, 0x403e742eea62b620, 0x4062167f953d43e0]),
