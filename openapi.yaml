@@ -496,7 +496,7 @@ components:
       required: [schema, audio, fps, database, model, settings, gestures, warnings]
       additionalProperties: false
       properties:
-        schema: {type: string, const: expressgesture.schedule/1}
+        schema: {type: string, const: expressgesture.schedule/2}
         audio:
           type: object
           required: [duration_s, sample_rate_hz, analysis_rate_hz]
@@ -560,28 +560,40 @@ components:
           allOf: [{$ref: '#/components/schemas/Interval'}]
         preparation:
           type: object
-          required: [start_s, end_s, from]
+          description: Like a Phase, with where it starts from.
+          required: [present, start_s, end_s, from]
           additionalProperties: false
           properties:
+            present: {type: boolean, const: true}
             start_s: {type: number}
             end_s: {type: number}
             from: {type: string, enum: [rest, previous]}
-        stroke: {$ref: '#/components/schemas/Interval'}
-        retraction: {$ref: '#/components/schemas/Interval'}
+        stroke: {$ref: '#/components/schemas/Phase'}
+        retraction: {$ref: '#/components/schemas/Phase'}
         predicted: {$ref: '#/components/schemas/ParameterValues'}
         match:
           type: object
-          required: [gesture_id, source, speaker, hand, params, raw, score, candidates_considered]
+          required: [gesture_id, source, speaker, hand, normalized, raw, score, candidates_considered]
           additionalProperties: false
           properties:
             gesture_id: {type: integer, minimum: 0}
             source: {type: string}
             speaker: {type: string}
+            label: {type: string, description: "The stroke's label (generator kind or annotation label); omitted when it has none."}
             hand: {$ref: '#/components/schemas/Hand'}
-            params: {$ref: '#/components/schemas/ParameterValues'}
+            normalized: {$ref: '#/components/schemas/ParameterValues'}
             raw: {$ref: '#/components/schemas/ParameterValues'}
             score: {type: number}
             candidates_considered: {type: integer, minimum: 0}
+    Phase:
+      type: object
+      description: A movement phase. `present` is always true; a phase that does not exist is left out, so a reader that fills absent objects with defaults (Unity's JsonUtility) sees present == false.
+      required: [present, start_s, end_s]
+      additionalProperties: false
+      properties:
+        present: {type: boolean, const: true}
+        start_s: {type: number}
+        end_s: {type: number}
     GestureEntry:
       type: object
       description: One stroke as `db inspect --gestures` lists it (`docs/architecture.md` §6).

@@ -1,9 +1,11 @@
 //! The Schedule: what a request produced, as the JSON of `docs/architecture.md` §5
-//! (`schema: "expressgesture.schedule/1"`).
+//! (`schema: "expressgesture.schedule/2"`).
 //!
 //! Shaped for Unity's `JsonUtility`: objects and arrays of objects only, no maps with dynamic
-//! keys, no `null` — an optional object or an unknown number is left out. Times are seconds on
-//! the audio's time base (BVH frame k is at k / fps).
+//! keys, no `null`, no field named after a C# keyword — an optional object or an unknown number
+//! is left out. `JsonUtility` fills an absent object with a default instance, so every phase
+//! object starts with `"present": true`: an absent phase then reads as `present == false`, not
+//! as a phase at 0 s. Times are seconds on the audio's time base (BVH frame k is at k / fps).
 
 use serde::Serialize;
 
@@ -17,7 +19,7 @@ pub use crate::synth::PreparationFrom;
 use crate::timing::{GestureSlot, Interval};
 
 /// The schema string of every schedule.
-pub const SCHEMA: &str = "expressgesture.schedule/1";
+pub const SCHEMA: &str = "expressgesture.schedule/2";
 
 /// The whole result of one request.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -107,10 +109,10 @@ pub struct ScheduledGesture {
     /// The movement into the stroke.
     pub preparation: Preparation,
     /// The matched stroke, placed 55 % before the peak.
-    pub stroke: Interval,
+    pub stroke: Phase,
     /// The movement back to rest, when there is time for one.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub retraction: Option<Interval>,
+    pub retraction: Option<Phase>,
     /// The normalised values searched for (after scaling).
     pub predicted: ParameterValues,
     /// The stroke chosen.
@@ -118,9 +120,43 @@ pub struct ScheduledGesture {
     pub matched: Match,
 }
 
-/// The movement into a stroke.
+/// Serialises as `true`: the first field of every phase object, so that a reader which fills
+/// absent objects with defaults (Unity's `JsonUtility`) can tell a phase that is there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Present;
+
+impl Serialize for Present {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_bool(true)
+    }
+}
+
+/// A movement phase (stroke, retraction; a hold, if one is ever added): `present`, then its span.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Phase {
+    /// Always `true` in the JSON.
+    pub present: Present,
+    /// Start, s.
+    pub start_s: f64,
+    /// End, s.
+    pub end_s: f64,
+}
+
+impl From<Interval> for Phase {
+    fn from(span: Interval) -> Self {
+        Self {
+            present: Present,
+            start_s: span.start_s,
+            end_s: span.end_s,
+        }
+    }
+}
+
+/// The movement into a stroke: a [`Phase`] with where it starts from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Preparation {
+    /// Always `true` in the JSON.
+    pub present: Present,
     /// Start, s.
     pub start_s: f64,
     /// End (= the stroke's start), s.
@@ -138,10 +174,12 @@ pub struct Match {
     pub source: String,
     /// Its speaker.
     pub speaker: String,
+    // Schema 2's `label` (the stroke's annotation or generator label, omitted when it has none)
+    // goes here, between `speaker` and `hand`, once the database carries labels.
     /// The active hand.
     pub hand: Hand,
-    /// Its normalised parameters.
-    pub params: ParameterValues,
+    /// Its normalised parameters (`normalized`, as `db inspect --gestures` names them).
+    pub normalized: ParameterValues,
     /// Its parameters in SI units (m/s, m/s², m, degrees, ratio).
     pub raw: ParameterValues,
     /// The matching score, lower is better.
@@ -232,19 +270,20 @@ pub fn assemble<D: AsRef<[u8]>>(
                 pitch_peak_s: slots[c.slot].pitch_peak_s,
                 window: windows[c.slot],
                 preparation: Preparation {
+                    present: Present,
                     start_s: phase.preparation.start_s.max(0.0),
                     end_s: phase.preparation.end_s,
                     from: phase.from,
                 },
-                stroke: phase.stroke,
-                retraction: phase.retraction,
+                stroke: phase.stroke.into(),
+                retraction: phase.retraction.map(Phase::from),
                 predicted: ParameterValues::from_array(c.target, &known),
                 matched: Match {
                     gesture_id: c.gesture,
                     source: entry.source,
                     speaker: entry.speaker,
                     hand: entry.hand,
-                    params: entry.normalized,
+                    normalized: entry.normalized,
                     raw: entry.raw,
                     score: c.score,
                     candidates_considered: c.candidates_considered,
@@ -289,6 +328,7 @@ mod tests {
                 end_s: 2.0,
             },
             preparation: Preparation {
+                present: Present,
                 start_s: 0.4,
                 end_s: 0.7,
                 from: PreparationFrom::Previous,
@@ -296,7 +336,8 @@ mod tests {
             stroke: Interval {
                 start_s: 0.7,
                 end_s: 1.2,
-            },
+            }
+            .into(),
             retraction: None,
             predicted: ParameterValues::default(),
             matched: Match {
@@ -304,7 +345,7 @@ mod tests {
                 source: "a.bvh".into(),
                 speaker: "s".into(),
                 hand: Hand::Right,
-                params: ParameterValues::default(),
+                normalized: ParameterValues::default(),
                 raw: ParameterValues::default(),
                 score: 1.5,
                 candidates_considered: 10,
@@ -313,6 +354,16 @@ mod tests {
         let json = serde_json::to_value(&gesture).unwrap();
         assert!(json.get("retraction").is_none());
         assert_eq!(json["preparation"]["from"], "previous");
+        assert!(json["match"].get("params").is_none());
+        let text = serde_json::to_string(&gesture).unwrap();
+        assert!(
+            text.contains(r#""preparation":{"present":true,"start_s":0.4,"#),
+            "{text}"
+        );
+        assert!(
+            text.contains(r#""stroke":{"present":true,"start_s":0.7,"end_s":1.2}"#),
+            "{text}"
+        );
         assert_eq!(json["match"]["hand"], "right");
         assert!(!serde_json::to_string(&gesture).unwrap().contains("null"));
     }

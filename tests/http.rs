@@ -19,7 +19,7 @@ use expressgesture::pipeline::{GenerateRequest, Generated, GestureService, Pipel
 use expressgesture::pitch::{PitchSettings, PitchTracker};
 use expressgesture::schedule::{
     AudioInfo, DatabaseInfo, Match, ModelInfo, ParameterValues, Preparation, PreparationFrom,
-    SCHEMA, Schedule, ScheduledGesture, Warning,
+    Present, SCHEMA, Schedule, ScheduledGesture, Warning,
 };
 use expressgesture::segment::Hand;
 use expressgesture::server::negotiate::{GENERATE_PARAMS, ParamKind};
@@ -147,11 +147,12 @@ impl TestEngine {
                 pitch_peak_s: slot.pitch_peak_s,
                 window: slot.window,
                 preparation: Preparation {
+                    present: Present,
                     start_s: (stroke.start_s - 0.3).max(0.0),
                     end_s: stroke.start_s,
                     from: PreparationFrom::Rest,
                 },
-                stroke,
+                stroke: stroke.into(),
                 retraction: None,
                 predicted: ParameterValues::from_array(
                     [
@@ -168,7 +169,7 @@ impl TestEngine {
                     source: "test/clip.bvh".into(),
                     speaker: SPEAKER.into(),
                     hand: Hand::Right,
-                    params: values(0.5),
+                    normalized: values(0.5),
                     raw: values(1.0),
                     score: 10.0,
                     candidates_considered: GESTURES as usize,
@@ -428,7 +429,7 @@ async fn speech_gives_a_schedule_with_gestures_and_is_deterministic() {
     let second = app.post_wav("", wav).await.bytes().await.unwrap();
     assert_eq!(first, second, "same input, same answer");
     let schedule: Value = serde_json::from_slice(&first).unwrap();
-    assert_eq!(schedule["schema"], "expressgesture.schedule/1");
+    assert_eq!(schedule["schema"], "expressgesture.schedule/2");
     let gestures = schedule["gestures"].as_array().unwrap();
     assert!(gestures.len() >= 2, "{schedule}");
     assert!(!String::from_utf8_lossy(&first).contains("null"));
