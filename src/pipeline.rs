@@ -5,14 +5,14 @@
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
-use std::path::Path;
-
 use tracing::info_span;
 
 use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
-use crate::db::{DbError, GestureDb};
+use crate::builtin::{self, Source};
+use crate::db::{DbError, GestureDb, TableBytes};
 use crate::digest::sha256_id;
 use crate::gemaps::{Extractor, FeatureSet, SampleRange};
+use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
 use crate::motion::{Motion, bvh};
@@ -185,20 +185,40 @@ impl From<SynthError> for PipelineError {
     }
 }
 
+/// An animation file format (`docs/architecture.md` §3–§4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AnimationFormat {
+    /// BVH text in the common output layout.
+    Bvh,
+    /// glTF 2.0 binary: skeleton, skin, mannequin mesh, animation, the Schedule in
+    /// `asset.extras`.
+    Glb,
+}
+
+impl AnimationFormat {
+    /// The format a file name asks for: `.glb` (any case) is GLB, everything else BVH.
+    pub fn for_path(path: &std::path::Path) -> Self {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("glb") => Self::Glb,
+            _ => Self::Bvh,
+        }
+    }
+}
+
 /// What a request produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Generated {
     /// The Schedule JSON's content.
     pub schedule: crate::schedule::Schedule,
-    /// The animation as BVH text, when it was asked for.
-    pub bvh: Option<String>,
+    /// The animation file (BVH text or GLB bytes), when one was asked for.
+    pub animation: Option<Vec<u8>>,
 }
 
 /// What a front end (the command line, the HTTP service) needs from the engine. The engine is
 /// synchronous and CPU-bound: an async caller runs these on its worker pool.
 pub trait GestureService: Send + Sync + 'static {
-    /// Runs the whole pipeline on an audio file held in memory; renders the BVH only when
-    /// `want_bvh`.
+    /// Runs the whole pipeline on an audio file held in memory; renders an animation file only
+    /// when `animation` names a format.
     ///
     /// # Errors
     /// [`PipelineError`] for bad audio, settings out of range or an unknown speaker.
@@ -206,7 +226,7 @@ pub trait GestureService: Send + Sync + 'static {
         &self,
         audio: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError>;
 
     /// What `db inspect --json` prints for the serving database.
@@ -242,6 +262,13 @@ pub enum LoadError {
         /// What is wrong with it.
         message: String,
     },
+    /// The operating system refused the engine's threads.
+    #[error("cannot start the engine's threads: {source}")]
+    Threads {
+        /// Why.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
     /// The database lacks what synthesis needs: arms in the skeleton, a matching rest pose, or
     /// stroke motion for every gesture.
     #[error("gesture database {path}: {message}")]
@@ -268,6 +295,8 @@ pub struct Engine<D: AsRef<[u8]>> {
     /// What every Schedule says about the database and the model.
     database_info: DatabaseInfo,
     model_info: ModelInfo,
+    /// Where every call runs: one lane per concurrent call, a bounded number of threads each.
+    lanes: Lanes,
 }
 
 impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
@@ -279,33 +308,45 @@ impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
     }
 }
 
-impl Engine<memmap2::Mmap> {
-    /// Opens the database (memory map, full checksum verification) and the model file.
+impl Engine<TableBytes> {
+    /// Opens the database (a file through a memory map, or the built-in one; full checksum
+    /// verification either way) and the model.
     ///
     /// # Errors
-    /// [`LoadError`] naming the file and what is wrong with it.
-    pub fn load(db_path: &Path, model_path: &Path) -> Result<Self, LoadError> {
+    /// [`LoadError`] naming the file (or `@builtin`) and what is wrong with it.
+    pub fn load(db: impl Into<Source>, model: impl Into<Source>) -> Result<Self, LoadError> {
+        let (db_source, model_source) = (db.into(), model.into());
         let db_error = |source| LoadError::Database {
-            path: db_path.display().to_string(),
+            path: db_source.to_string(),
             source,
         };
-        let db = crate::db::open_mmap(db_path).map_err(db_error)?;
+        let db = crate::db::open_source(&db_source).map_err(db_error)?;
         db.verify().map_err(db_error)?;
-        let model_bytes = std::fs::read(model_path).map_err(|e| LoadError::Model {
-            path: model_path.display().to_string(),
-            message: format!("cannot read the file: {e}"),
-        })?;
-        let name = model_path.file_name().map_or_else(
-            || model_path.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        );
-        Self::from_parts(db, &model_bytes, &name).map_err(|e| match e {
+        let model_file;
+        let (model_bytes, name): (&[u8], String) = match &model_source {
+            Source::BuiltIn => (
+                builtin::model_bytes(),
+                builtin::model_file_name().to_owned(),
+            ),
+            Source::File(path) => {
+                model_file = std::fs::read(path).map_err(|e| LoadError::Model {
+                    path: path.display().to_string(),
+                    message: format!("cannot read the file: {e}"),
+                })?;
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                (&model_file, name)
+            }
+        };
+        Self::from_parts(db, model_bytes, &name).map_err(|e| match e {
             LoadError::Model { message, .. } => LoadError::Model {
-                path: model_path.display().to_string(),
+                path: model_source.to_string(),
                 message,
             },
             LoadError::Unanimatable { message, .. } => LoadError::Unanimatable {
-                path: db_path.display().to_string(),
+                path: db_source.to_string(),
                 message,
             },
             other => other,
@@ -388,7 +429,24 @@ impl<D: AsRef<[u8]>> Engine<D> {
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
             animator,
+            lanes: Lanes::new(LaneSizes::all_cores())
+                .map_err(|source| LoadError::Threads { source })?,
         })
+    }
+
+    /// The same engine on `sizes` of lanes: `lanes` calls at once, `threads_per_lane` threads
+    /// each (by default one lane over every core).
+    ///
+    /// # Errors
+    /// [`LoadError::Threads`] when the threads cannot be started.
+    pub fn with_lanes(self, sizes: LaneSizes) -> Result<Self, LoadError> {
+        let lanes = Lanes::new(sizes).map_err(|source| LoadError::Threads { source })?;
+        Ok(Self { lanes, ..self })
+    }
+
+    /// The lanes calls run on.
+    pub fn lane_sizes(&self) -> LaneSizes {
+        self.lanes.sizes()
     }
 
     /// The gesture table.
@@ -410,7 +468,14 @@ impl<D: AsRef<[u8]>> Engine<D> {
         &self,
         clip: &Clip,
         request: &GenerateRequest,
-    ) -> Result<(Schedule, Motion), PipelineError> {
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Every stage's parallel work stays on one of the engine's lanes.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.run(clip, request));
+        }
         request.validate()?;
         let speaker = self.speaker_id(request.speaker.as_deref())?;
         let duration_s = clip.duration_s();
@@ -502,6 +567,30 @@ impl<D: AsRef<[u8]>> Engine<D> {
     }
 }
 
+impl<D: AsRef<[u8]>> Engine<D> {
+    /// The animation of [`run`](Self::run) as a file: BVH text, or GLB in metres with
+    /// `schedule` in its `asset.extras`.
+    ///
+    /// # Errors
+    /// [`PipelineError::Internal`] if the writer fails (the engine's motion always fits it).
+    pub fn render(
+        &self,
+        motion: &Motion,
+        schedule: &Schedule,
+        format: AnimationFormat,
+    ) -> Result<Vec<u8>, PipelineError> {
+        match format {
+            AnimationFormat::Bvh => bvh::write(motion)
+                .map(String::into_bytes)
+                .map_err(PipelineError::internal("BVH output")),
+            AnimationFormat::Glb => {
+                crate::motion::glb::write(motion, &self.db.meta().space, schedule)
+                    .map_err(PipelineError::internal("GLB output"))
+            }
+        }
+    }
+}
+
 /// Pitch peaks → slots, with the request's peak settings.
 fn slots(
     track: &crate::pitch::PitchTrack,
@@ -572,13 +661,17 @@ fn model_kind(model: &Model) -> &'static str {
     }
 }
 
-impl GestureService for Engine<memmap2::Mmap> {
+impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
     fn generate(
         &self,
         audio: &[u8],
         request: &GenerateRequest,
-        want_bvh: bool,
+        animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError> {
+        // Decoding, the pipeline and the animation writer all run on one lane.
+        if !Lanes::on_a_lane() {
+            return self.lanes.run(|| self.generate(audio, request, animation));
+        }
         // Settings first, so a bad parameter is reported before the audio is decoded.
         request.validate()?;
         let clip = crate::audio::decode(
@@ -588,12 +681,14 @@ impl GestureService for Engine<memmap2::Mmap> {
             },
         )?;
         let (schedule, motion) = self.run(&clip, request)?;
-        let bvh = if want_bvh {
-            Some(bvh::write(&motion).map_err(PipelineError::internal("BVH output"))?)
-        } else {
-            None
+        let animation = match animation {
+            Some(format) => Some(self.render(&motion, &schedule, format)?),
+            None => None,
         };
-        Ok(Generated { schedule, bvh })
+        Ok(Generated {
+            schedule,
+            animation,
+        })
     }
 
     fn database_json(&self) -> serde_json::Value {
@@ -611,7 +706,7 @@ impl GestureService for Engine<memmap2::Mmap> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        bvh::write(&motion).ok()
+        self.lanes.run(|| bvh::write(&motion).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {

@@ -3,10 +3,12 @@
 //!
 //! Submodules: [`bvh`] reads and writes BVH text, [`layout`] converts any source layout into the
 //! common output layout of `docs/architecture.md` §1, [`fk`] runs forward kinematics,
+//! [`rig`] builds the standard rig (Mixamo names, T-pose, fingers),
 //! [`euler`] converts rotation channels and Euler angles to and from glam rotations,
 //! [`units`] names length units and up axes, [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
 //! joint-name map, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
-//! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads.
+//! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads; [`glb`]
+//! writes a motion as glTF 2.0 binary for game engines and viewers.
 //!
 //! Semantics follow the BVH convention the sources use: rotation channels compose in the order
 //! they are listed (intrinsic, degrees), and a position channel *replaces* the matching component
@@ -16,7 +18,9 @@ pub mod body;
 pub mod bvh;
 pub mod euler;
 pub mod fk;
+pub mod glb;
 pub mod layout;
+pub mod rig;
 pub mod roles;
 pub mod units;
 

@@ -30,6 +30,7 @@ use super::pool::panic_message;
 use super::routes::{self, ROUTES};
 pub use super::state::AppState;
 use super::{auth, telemetry};
+use crate::lanes::LaneSizes;
 use crate::pipeline::GestureService;
 
 /// The router with every route of [`ROUTES`] and the layers, outermost first: request id (a
@@ -193,8 +194,8 @@ pub enum RunError {
     Serve(String),
 }
 
-/// The `serve` subcommand: validates `args`, binds, loads the engine with `load` on a blocking
-/// thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
+/// The `serve` subcommand: validates `args`, binds, loads the engine with `load` (given the lanes
+/// the settings size: one per worker) on a blocking thread while `/healthz` already answers (and `/readyz` says not ready), then serves until
 /// SIGTERM/SIGINT and returns once in-flight requests have finished.
 ///
 /// # Errors
@@ -202,10 +203,17 @@ pub enum RunError {
 /// failure while serving.
 pub async fn run<L>(args: ServeArgs, load: L) -> Result<(), RunError>
 where
-    L: FnOnce() -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
+    L: FnOnce(LaneSizes) -> anyhow::Result<Arc<dyn GestureService>> + Send + 'static,
 {
     let settings = Settings::from_args(&args)?;
     eprintln!("expressgesture serve: {settings}");
+    if settings.oversubscribes_cores() {
+        tracing::warn!(
+            cores = crate::lanes::available_cores(),
+            "workers × engine threads exceed the cores: requests will slow each other down"
+        );
+    }
+    let lanes = settings.lane_sizes();
     let app = Application::build(AppState::new(settings))
         .await
         .map_err(|source| RunError::Bind {
@@ -225,7 +233,7 @@ where
             state.begin_shutdown();
         })
     };
-    let loaded = match tokio::task::spawn_blocking(load).await {
+    let loaded = match tokio::task::spawn_blocking(move || load(lanes)).await {
         Ok(result) => result.map_err(RunError::Load),
         Err(join) => Err(RunError::Load(anyhow::anyhow!(
             "loading the engine panicked: {join}"
