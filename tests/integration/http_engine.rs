@@ -32,7 +32,7 @@ async fn a_real_recording_answers_the_engines_schedule_bvh_and_glb() {
     assert_eq!(response.headers()["content-type"], "application/json");
     let schedule: Value = response.json().await.unwrap();
     assert_eq!(schedule, serde_json::to_value(&expected.schedule).unwrap());
-    assert_eq!(schedule["schema"], "expressgesture.schedule/1");
+    assert_eq!(schedule["schema"], "expressgesture.schedule/2");
     let gestures = schedule["gestures"].as_array().unwrap();
     assert!(gestures.len() >= 2, "{} gestures", gestures.len());
     assert!(gestures.iter().all(|g| g["match"]["gesture_id"].is_u64()));

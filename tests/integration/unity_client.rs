@@ -42,9 +42,8 @@ fn the_csharp_data_classes_read_the_golden_schedule_as_jsonutility_would() {
         String::from_utf8_lossy(&compiled.stdout),
         String::from_utf8_lossy(&compiled.stderr)
     );
-    // Schema 2 (SCHEDULE_V2): derived from the pipeline's golden Schedule, see
-    // tests/fixtures/README-clients.md.
-    let golden = fixture("pipeline", "lj001-0001.schedule.v2.json");
+    // The pipeline's own golden Schedule (schema 2), see tests/fixtures/README-clients.md.
+    let golden = fixture("pipeline", "lj001-0001.schedule.json");
     let ran = Command::new("mono")
         .arg(&exe)
         .arg(&golden)
