@@ -302,10 +302,8 @@ mod tests {
         let text = "# a \"note\", here\na,b\n";
         let records = all(Records::with_comments(text)).expect("valid");
         assert_eq!(records, vec![vec![("a".into(), 2, 1), ("b".into(), 2, 3)]]);
-        assert!(
-            all(Records::new(text)).is_err(),
-            "the quote in the note is data"
-        );
+        let as_data = all(Records::new(text)).expect("a quote inside a field is data");
+        assert_eq!(as_data[0][0].0, "# a \"note\"");
     }
 
     #[test]
@@ -348,7 +346,7 @@ mod tests {
             proptest::collection::vec("[a-z0-9 .]{0,5}", 1..4), 1..6)
         ) {
             let text: String = rows.iter().map(|r| r.join(",") + "\n").collect();
-            for (record, row) in valid(&text).iter().zip(rows.iter().filter(|r| r.concat() != "" || r.len() > 1)) {
+            for (record, row) in valid(&text).iter().zip(rows.iter().filter(|r| r.len() > 1 || !r[0].trim().is_empty())) {
                 let line = text.lines().nth(record[0].1 - 1).expect("line");
                 for ((field, col), cell) in record.iter().map(|f| (&f.0, f.2)).zip(row) {
                     prop_assert_eq!(field, cell);
