@@ -328,19 +328,19 @@ components:
       name: peak_prominence
       in: query
       description: Minimum pitch-peak prominence, Hz (default 0.5).
-      schema: {type: number, minimum: 0}
+      schema: {type: number, minimum: 0, default: 0.5}
       example: 0.5
     PeakMinDistance:
       name: peak_min_distance_s
       in: query
       description: Peaks this close (s) to a taller one are dropped (default 1.1).
-      schema: {type: number, minimum: 0.1, maximum: 10}
+      schema: {type: number, minimum: 0.1, maximum: 10, default: 1.1}
       example: 1.1
     MatchMode:
       name: match_mode
       in: query
       description: Weighted ranks (default) or weighted distances of normalised values.
-      schema: {type: string, enum: [rank, distance]}
+      schema: {type: string, enum: [rank, distance], default: rank}
       example: rank
     Speaker:
       name: speaker
@@ -351,37 +351,37 @@ components:
       name: scale_velocity
       in: query
       description: Multiplier of the predicted velocity before search (default 1).
-      schema: {type: number, minimum: 0, maximum: 10}
+      schema: {type: number, minimum: 0, maximum: 10, default: 1}
       example: 1
     ScaleAcceleration:
       name: scale_acceleration
       in: query
       description: Multiplier of the predicted acceleration before search (default 1).
-      schema: {type: number, minimum: 0, maximum: 10}
+      schema: {type: number, minimum: 0, maximum: 10, default: 1}
       example: 1
     ScaleSize:
       name: scale_size
       in: query
       description: Multiplier of the predicted size before search (default 1).
-      schema: {type: number, minimum: 0, maximum: 10}
+      schema: {type: number, minimum: 0, maximum: 10, default: 1}
       example: 1
     ScaleSwivel:
       name: scale_swivel
       in: query
       description: Multiplier of the predicted swivel before search (default 1).
-      schema: {type: number, minimum: 0, maximum: 10}
+      schema: {type: number, minimum: 0, maximum: 10, default: 1}
       example: 1
     ScaleHandOpening:
       name: scale_hand_opening
       in: query
       description: Multiplier of the predicted hand opening before search (default 1).
-      schema: {type: number, minimum: 0, maximum: 10}
+      schema: {type: number, minimum: 0, maximum: 10, default: 1}
       example: 1
     NoRepeat:
       name: no_repeat
       in: query
       description: Never reuse a stroke within the request (default false).
-      schema: {type: boolean}
+      schema: {type: boolean, default: false}
       example: false
     Fps:
       name: fps
@@ -399,7 +399,7 @@ components:
       name: format
       in: query
       description: Output format; wins over `Accept`.
-      schema: {type: string, enum: [json, bvh]}
+      schema: {type: string, enum: [json, bvh], default: json}
       example: json
     GestureFormat:
       name: format
@@ -407,7 +407,7 @@ components:
       description: |
         Output format; wins over `Accept`: `json` the Schedule, `bvh` BVH text, `glb` glTF 2.0
         binary (with the Schedule in `asset.extras`).
-      schema: {type: string, enum: [json, bvh, glb]}
+      schema: {type: string, enum: [json, bvh, glb], default: json}
       example: json
     RequestId:
       name: X-Request-Id

@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
@@ -16,12 +17,14 @@ use crate::audio::{self, Clip, DecodeLimits};
 use crate::builtin::{BUILTIN, Source};
 use crate::csv_records::{Records, SyntaxError};
 use crate::gemaps::{self, FeatureSet, SampleRange};
-use crate::matching::MatchMode;
 use crate::motion;
 use crate::pipeline::{AnimationFormat, Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
+use crate::tuning::{
+    self, FPS, MATCH_MODE, NO_REPEAT, PEAK_MIN_DISTANCE_S, PEAK_PROMINENCE, SCALES, SEED, SPEAKER,
+};
 
 /// Speech audio in, co-speech gesture animation out.
 #[derive(Debug, Parser)]
@@ -159,12 +162,27 @@ struct PitchArgs {
 /// Peak-picking flags, shared by every command that times gestures.
 #[derive(Debug, Args)]
 pub struct PeakArgs {
-    /// Minimum prominence of a pitch peak, in Hz (≥ 0).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, value_parser = number(PEAK_PROMINENCE), help = PEAK_PROMINENCE.help(),
+          default_value_t = PEAK_PROMINENCE.default_number())]
     peak_prominence: f64,
-    /// Pitch peaks this close to a taller one are dropped, in seconds (0.1–10).
-    #[arg(long, default_value_t = 1.1)]
+    #[arg(long, value_parser = number(PEAK_MIN_DISTANCE_S), help = PEAK_MIN_DISTANCE_S.help(),
+          default_value_t = PEAK_MIN_DISTANCE_S.default_number())]
     peak_min_distance_s: f64,
+}
+
+/// A clap value parser for a number of the [`tuning`] table: its range, its error message.
+fn number(param: tuning::Param) -> impl TypedValueParser<Value = f64> {
+    move |raw: &str| param.number(raw).map_err(|e| e.to_string())
+}
+
+/// A clap value parser for a text of the [`tuning`] table: its rule, its error message.
+fn text(param: tuning::Param) -> impl TypedValueParser<Value = String> {
+    move |raw: &str| {
+        param
+            .parse(raw)
+            .map(|_| raw.to_owned())
+            .map_err(|e| e.to_string())
+    }
 }
 
 impl PeakArgs {
@@ -193,49 +211,42 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
-/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters).
+/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters);
+/// ranges, defaults and help from [`tuning`].
 #[derive(Debug, Args)]
 pub struct TuningArgs {
     #[command(flatten)]
     peaks: PeakArgs,
-    /// How strokes are scored: weighted ranks (the paper's) or weighted distances.
-    #[arg(long, value_enum, default_value_t = MatchModeArg::Rank)]
-    match_mode: MatchModeArg,
-    /// Only strokes of this speaker of the database.
-    #[arg(long)]
+    #[arg(long, help = MATCH_MODE.help(), default_value = MATCH_MODE_DEFAULT,
+          value_parser = PossibleValuesParser::new(MATCH_MODE.words()))]
+    match_mode: String,
+    #[arg(long, help = SPEAKER.help(), value_parser = text(SPEAKER))]
     speaker: Option<String>,
-    /// Multiplier of the predicted velocity before the search (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[0]), help = SCALES[0].help(),
+          default_value_t = SCALES[0].default_number())]
     scale_velocity: f64,
-    /// Multiplier of the predicted acceleration (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[1]), help = SCALES[1].help(),
+          default_value_t = SCALES[1].default_number())]
     scale_acceleration: f64,
-    /// Multiplier of the predicted size (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[2]), help = SCALES[2].help(),
+          default_value_t = SCALES[2].default_number())]
     scale_size: f64,
-    /// Multiplier of the predicted arm swivel (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[3]), help = SCALES[3].help(),
+          default_value_t = SCALES[3].default_number())]
     scale_swivel: f64,
-    /// Multiplier of the predicted hand opening (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[4]), help = SCALES[4].help(),
+          default_value_t = SCALES[4].default_number())]
     scale_hand_opening: f64,
-    /// Never use a stroke twice in one animation.
-    #[arg(long)]
+    #[arg(long, help = NO_REPEAT.help())]
     no_repeat: bool,
-    /// Frame rate of the animation (1–240); the database's by default.
-    #[arg(long)]
+    #[arg(long, value_parser = number(FPS), help = FPS.help())]
     fps: Option<f64>,
-    /// Seed for an alternative take (a seeded choice among feasible candidates).
-    #[arg(long)]
+    #[arg(long, help = SEED.help())]
     seed: Option<u64>,
 }
 
-/// `--match-mode` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum MatchModeArg {
-    Rank,
-    Distance,
-}
+/// `--match-mode`'s default, checked when compiling.
+const MATCH_MODE_DEFAULT: &str = MATCH_MODE.default_word();
 
 impl TuningArgs {
     /// The request these flags describe, validated.
@@ -246,10 +257,8 @@ impl TuningArgs {
         let request = GenerateRequest {
             peak_prominence: self.peaks.peak_prominence,
             peak_min_distance_s: self.peaks.peak_min_distance_s,
-            match_mode: match self.match_mode {
-                MatchModeArg::Rank => MatchMode::Rank,
-                MatchModeArg::Distance => MatchMode::Distance,
-            },
+            match_mode: (self.match_mode.parse())
+                .map_err(|()| Failure::Internal(anyhow::anyhow!("--match-mode word not mapped")))?,
             speaker: self.speaker.clone(),
             scale: [
                 self.scale_velocity,

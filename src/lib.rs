@@ -19,6 +19,9 @@ pub mod digest;
 // Shared: quantiles and moments.
 pub mod stats;
 
+// Shared: the tuning parameters of a request (name, range, default, doc), declared once.
+pub mod tuning;
+
 // Stage 1: bytes → mono 16 kHz clip.
 pub mod audio;
 

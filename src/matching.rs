@@ -53,6 +53,19 @@ pub enum MatchMode {
     Distance,
 }
 
+impl std::str::FromStr for MatchMode {
+    type Err = ();
+
+    /// The words of [`tuning::MATCH_MODE`](crate::tuning::MATCH_MODE).
+    fn from_str(word: &str) -> Result<Self, ()> {
+        match word {
+            "rank" => Ok(Self::Rank),
+            "distance" => Ok(Self::Distance),
+            _ => Err(()),
+        }
+    }
+}
+
 /// The columns of the gesture table that matching reads; every slice has one entry per stroke.
 #[derive(Debug, Clone, Copy)]
 pub struct StrokeColumns<'a> {
@@ -1003,6 +1016,16 @@ pub fn choose(needs: &[TransitionNeed], v_max_m_s: f64, seed: Option<u64>) -> Op
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn match_modes_are_the_tuning_tables_words() {
+        let crate::tuning::Kind::Enum { words, default } = crate::tuning::MATCH_MODE.kind else {
+            panic!("match_mode is a choice of words");
+        };
+        assert_eq!(default.parse(), Ok(MatchMode::default()));
+        let modes: Vec<MatchMode> = words.iter().map(|w| w.parse().unwrap()).collect();
+        assert_eq!(modes, [MatchMode::Rank, MatchMode::Distance]);
+    }
 
     #[derive(Debug)]
     struct Table {

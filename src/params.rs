@@ -299,6 +299,13 @@ impl ParameterValues {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_scale_settings_follow_the_parameters() {
+        for (scale, name) in crate::tuning::SCALES.iter().zip(PARAMETERS) {
+            assert_eq!(scale.name, format!("scale_{name}"));
+        }
+    }
+
     fn arm(frames: usize, wrist: impl Fn(usize) -> [f64; 3]) -> ArmTrack {
         ArmTrack {
             shoulder: vec![DVec3::new(0.2, 0.5, 0.0); frames],

@@ -1,7 +1,7 @@
 //! The whole pipeline, audio bytes → Schedule + animation, as one call that the command line
 //! and the HTTP service share (`docs/architecture.md` §1).
 //!
-//! [`GenerateRequest`] holds the tuning settings of §3 with their ranges; [`GestureService`] is
+//! [`GenerateRequest`] holds the tuning settings of §3, checked against [`tuning`]'s table; [`GestureService`] is
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
@@ -23,6 +23,7 @@ use crate::schedule::{
 };
 use crate::synth::{Animator, SynthError};
 use crate::timing::{self, GestureSlot, Interval, PeakSettings};
+use crate::tuning;
 
 /// The tuning settings of one request (`docs/architecture.md` §3), with the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,13 +49,14 @@ pub struct GenerateRequest {
 }
 
 impl Default for GenerateRequest {
+    /// The defaults of the [`tuning`] table.
     fn default() -> Self {
         Self {
-            peak_prominence: 0.5,
-            peak_min_distance_s: 1.1,
-            match_mode: MatchMode::Rank,
+            peak_prominence: tuning::PEAK_PROMINENCE.default_number(),
+            peak_min_distance_s: tuning::PEAK_MIN_DISTANCE_S.default_number(),
+            match_mode: MatchMode::default(),
             speaker: None,
-            scale: [1.0; 5],
+            scale: tuning::SCALES.map(|p| p.default_number()),
             no_repeat: false,
             fps: None,
             seed: None,
@@ -65,11 +67,11 @@ impl Default for GenerateRequest {
 
 /// The names of the scale settings, in the parameters' order (`scale_velocity` …).
 pub const SCALE_NAMES: [&str; 5] = [
-    "scale_velocity",
-    "scale_acceleration",
-    "scale_size",
-    "scale_swivel",
-    "scale_hand_opening",
+    tuning::SCALES[0].name,
+    tuning::SCALES[1].name,
+    tuning::SCALES[2].name,
+    tuning::SCALES[3].name,
+    tuning::SCALES[4].name,
 ];
 
 impl GenerateRequest {
@@ -103,34 +105,34 @@ impl GenerateRequest {
     /// # Errors
     /// [`PipelineError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<(), PipelineError> {
-        // `hi` = f64::MAX: no upper bound but finiteness.
-        let check = |name: &'static str, value: f64, lo: f64, hi: f64| {
-            if value.is_finite() && (lo..=hi).contains(&value) {
-                return Ok(());
-            }
-            let range = match (lo, hi) {
-                (0.0, f64::MAX) => "a finite number ≥ 0".to_owned(),
-                (_, f64::MAX) => "a finite number > 0".to_owned(),
-                _ => format!("between {lo} and {hi}"),
-            };
-            Err(PipelineError::InvalidParameter {
-                name,
-                message: format!(
-                    "{name} must be {range}, got {}",
-                    crate::readable_number(value)
-                ),
-            })
-        };
-        check("peak_prominence", self.peak_prominence, 0.0, f64::MAX)?;
-        check("peak_min_distance_s", self.peak_min_distance_s, 0.1, 10.0)?;
-        for (name, &value) in SCALE_NAMES.iter().zip(&self.scale) {
-            check(name, value, 0.0, 10.0)?;
+        tuning::PEAK_PROMINENCE.check(self.peak_prominence)?;
+        tuning::PEAK_MIN_DISTANCE_S.check(self.peak_min_distance_s)?;
+        for (param, &value) in tuning::SCALES.iter().zip(&self.scale) {
+            param.check(value)?;
         }
         if let Some(fps) = self.fps {
-            check("fps", fps, MIN_FPS, MAX_FPS)?;
+            tuning::FPS.check(fps)?;
         }
-        check("max_audio_s", self.max_audio_s, f64::MIN_POSITIVE, f64::MAX)?;
+        // A server limit (`--max-audio-s`), not a tuning parameter.
+        if !(self.max_audio_s.is_finite() && self.max_audio_s > 0.0) {
+            return Err(PipelineError::InvalidParameter {
+                name: "max_audio_s",
+                message: format!(
+                    "max_audio_s must be a finite number > 0, got {}",
+                    crate::readable_number(self.max_audio_s)
+                ),
+            });
+        }
         Ok(())
+    }
+}
+
+impl From<tuning::Invalid> for PipelineError {
+    fn from(e: tuning::Invalid) -> Self {
+        Self::InvalidParameter {
+            name: e.name,
+            message: e.to_string(),
+        }
     }
 }
 
@@ -601,10 +603,7 @@ fn slots(
         prominence_hz: request.peak_prominence,
         min_distance_s: request.peak_min_distance_s,
     };
-    timing::slots(track, duration_s, &peaks).map_err(|e| PipelineError::InvalidParameter {
-        name: "peak_min_distance_s",
-        message: e.to_string(),
-    })
+    timing::slots(track, duration_s, &peaks).map_err(|e| e.0.into())
 }
 
 /// The samples whose features predict each slot. The windows start on the 10 ms frame grid so
@@ -638,8 +637,8 @@ fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
 }
 
 /// The output frame rates a request may ask for, frames per second.
-const MIN_FPS: f64 = 1.0;
-const MAX_FPS: f64 = 240.0;
+const MIN_FPS: f64 = tuning::FPS.bounds().0;
+const MAX_FPS: f64 = tuning::FPS.bounds().1;
 
 /// A database's rate as an output rate: within 0.01 % of a whole number it is that number (BVH
 /// frame times are printed to a few digits, `0.0333333`, which should still mean 30 fps), and

@@ -10,6 +10,7 @@
 use serde::Serialize;
 
 use crate::pitch::PitchTrack;
+use crate::tuning;
 
 /// Share of a stroke (and of a feature window) that lies before its pitch peak.
 pub const STROKE_SHARE_BEFORE_PEAK: f64 = 0.55;
@@ -32,35 +33,25 @@ pub struct PeakSettings {
 impl Default for PeakSettings {
     fn default() -> Self {
         Self {
-            prominence_hz: 0.5,
-            min_distance_s: 1.1,
+            prominence_hz: tuning::PEAK_PROMINENCE.default_number(),
+            min_distance_s: tuning::PEAK_MIN_DISTANCE_S.default_number(),
         }
     }
 }
 
-/// A setting outside its allowed range.
+/// A setting outside its allowed range (the ranges of [`tuning`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum TimingError {
-    /// `prominence_hz` is negative or not finite.
-    #[error("peak prominence must be a finite number ≥ 0 Hz, got {0}")]
-    Prominence(f64),
-    /// `min_distance_s` is outside 0.1–10 s.
-    #[error("peak minimum distance must be between 0.1 and 10 s, got {0}")]
-    MinDistance(f64),
-}
+#[error(transparent)]
+pub struct TimingError(#[from] pub tuning::Invalid);
 
 impl PeakSettings {
-    /// Checks the ranges of `docs/architecture.md` §3.
+    /// Checks the ranges of `docs/architecture.md` §3 ([`tuning`]).
     ///
     /// # Errors
     /// The first setting out of range.
     pub fn validate(&self) -> Result<(), TimingError> {
-        if !(self.prominence_hz.is_finite() && self.prominence_hz >= 0.0) {
-            return Err(TimingError::Prominence(self.prominence_hz));
-        }
-        if !(0.1..=10.0).contains(&self.min_distance_s) {
-            return Err(TimingError::MinDistance(self.min_distance_s));
-        }
+        tuning::PEAK_PROMINENCE.check(self.prominence_hz)?;
+        tuning::PEAK_MIN_DISTANCE_S.check(self.min_distance_s)?;
         Ok(())
     }
 }
@@ -434,12 +425,15 @@ mod tests {
             prominence_hz: -1.0,
             ..PeakSettings::default()
         };
-        assert_eq!(bad.validate(), Err(TimingError::Prominence(-1.0)));
+        let e = bad.validate().unwrap_err();
+        assert_eq!(e.0.name, "peak_prominence");
         let bad = PeakSettings {
             min_distance_s: 0.05,
             ..PeakSettings::default()
         };
-        assert_eq!(bad.validate(), Err(TimingError::MinDistance(0.05)));
+        let e = bad.validate().unwrap_err();
+        assert_eq!(e.0.name, "peak_min_distance_s");
+        assert!(e.to_string().contains("between 0.1 and 10 s, got 0.05"));
         assert!(PeakSettings::default().validate().is_ok());
     }
 

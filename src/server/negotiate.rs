@@ -3,14 +3,16 @@
 //!
 //! The query is parsed by hand rather than with serde so that every bad value becomes a 400
 //! `invalid_parameter` naming the parameter and its allowed range, and unknown or repeated
-//! parameters are refused instead of silently ignored. [`GENERATE_PARAMS`] is the table the
-//! parser, the error messages and the OpenAPI drift test share.
+//! parameters are refused instead of silently ignored. The names, ranges and defaults are those
+//! of [`tuning`] ([`GENERATE_PARAMS`] adds `format`), which the OpenAPI drift test also reads.
 
 use axum::http::{HeaderMap, header};
 
+use std::sync::LazyLock;
+
 use super::error::ApiError;
-use crate::matching::MatchMode;
 use crate::pipeline::{AnimationFormat, GenerateRequest, SCALE_NAMES};
+use crate::tuning::{self, Kind, Value};
 
 /// An output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,133 +53,51 @@ impl Format {
     }
 }
 
-/// The type and range of one query parameter.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ParamKind {
-    /// A finite number in `min..=max` (no upper bound when `max` is `None`).
-    Number {
-        /// Smallest allowed value.
-        min: f64,
-        /// Largest allowed value.
-        max: Option<f64>,
-    },
-    /// An unsigned 64-bit integer.
-    U64,
-    /// `true` or `false`.
-    Bool,
-    /// One of the listed words.
-    Enum(&'static [&'static str]),
-    /// A non-empty string.
-    Text,
-}
+/// One query parameter: a tuning parameter of [`tuning`], or `format`.
+pub type QueryParam = tuning::Param;
 
-/// One query parameter of `POST /v1/gestures`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QueryParam {
-    /// Its name in the query string.
-    pub name: &'static str,
-    /// Its type and range.
-    pub kind: ParamKind,
-}
-
-const SCALE: ParamKind = ParamKind::Number {
-    min: 0.0,
-    max: Some(10.0),
-};
-
-/// Every query parameter of `POST /v1/gestures`, with the ranges of
-/// [`GenerateRequest::validate`] (`docs/architecture.md` §3).
-pub const GENERATE_PARAMS: &[QueryParam] = &[
-    QueryParam {
-        name: "peak_prominence",
-        kind: ParamKind::Number {
-            min: 0.0,
-            max: None,
-        },
-    },
-    QueryParam {
-        name: "peak_min_distance_s",
-        kind: ParamKind::Number {
-            min: 0.1,
-            max: Some(10.0),
-        },
-    },
-    QueryParam {
-        name: "match_mode",
-        kind: ParamKind::Enum(&["rank", "distance"]),
-    },
-    QueryParam {
-        name: "speaker",
-        kind: ParamKind::Text,
-    },
-    QueryParam {
-        name: SCALE_NAMES[0],
-        kind: SCALE,
-    },
-    QueryParam {
-        name: SCALE_NAMES[1],
-        kind: SCALE,
-    },
-    QueryParam {
-        name: SCALE_NAMES[2],
-        kind: SCALE,
-    },
-    QueryParam {
-        name: SCALE_NAMES[3],
-        kind: SCALE,
-    },
-    QueryParam {
-        name: SCALE_NAMES[4],
-        kind: SCALE,
-    },
-    QueryParam {
-        name: "no_repeat",
-        kind: ParamKind::Bool,
-    },
-    QueryParam {
-        name: "fps",
-        kind: ParamKind::Number {
-            min: 1.0,
-            max: Some(240.0),
-        },
-    },
-    QueryParam {
-        name: "seed",
-        kind: ParamKind::U64,
-    },
-    GENERATE_FORMAT_PARAM,
-];
+/// Every query parameter of `POST /v1/gestures`: the [`tuning`] table and `format`.
+pub static GENERATE_PARAMS: LazyLock<Vec<QueryParam>> = LazyLock::new(|| {
+    let mut params = tuning::ALL.to_vec();
+    params.push(GENERATE_FORMAT_PARAM);
+    params
+});
 
 /// `format=json|bvh`, on the database's stroke route.
 pub const FORMAT_PARAM: QueryParam = QueryParam {
     name: "format",
-    kind: ParamKind::Enum(&["json", "bvh"]),
+    kind: Kind::Enum {
+        words: &["json", "bvh"],
+        default: "json",
+    },
+    doc: "Output format; wins over `Accept`",
 };
 
 /// `format=json|bvh|glb`, on `POST /v1/gestures`.
 pub const GENERATE_FORMAT_PARAM: QueryParam = QueryParam {
     name: "format",
-    kind: ParamKind::Enum(&["json", "bvh", "glb"]),
+    kind: Kind::Enum {
+        words: &["json", "bvh", "glb"],
+        default: "json",
+    },
+    doc: "Output format; wins over `Accept`",
 };
 
-fn describe(param: &QueryParam) -> String {
-    match param.kind {
-        ParamKind::Number {
-            min,
-            max: Some(max),
-        } => format!("a number between {min} and {max}"),
-        ParamKind::Number { min, max: None } => format!("a number ≥ {min}"),
-        ParamKind::U64 => "an integer between 0 and 18446744073709551615".to_string(),
-        ParamKind::Bool => "true or false".to_string(),
-        ParamKind::Enum(words) => format!("one of {}", words.join(", ")),
-        ParamKind::Text => "a non-empty string".to_string(),
+fn invalid(param: &QueryParam, raw: &str) -> ApiError {
+    tuning::Invalid {
+        name: param.name,
+        expected: param.describe(),
+        found: format!("{raw:?}"),
     }
+    .into()
 }
 
-fn invalid(param: &QueryParam, raw: &str) -> ApiError {
-    ApiError::InvalidParameter {
-        name: param.name.to_string(),
-        message: format!("{} must be {}, got {raw:?}", param.name, describe(param)),
+impl From<tuning::Invalid> for ApiError {
+    fn from(e: tuning::Invalid) -> Self {
+        Self::InvalidParameter {
+            name: e.name.to_string(),
+            message: e.to_string(),
+        }
     }
 }
 
@@ -224,21 +144,13 @@ pub fn query_pairs(
     Ok(seen)
 }
 
-fn number(param: &QueryParam, raw: &str) -> Result<f64, ApiError> {
-    raw.trim()
-        .parse::<f64>()
-        .ok()
-        .filter(|v| v.is_finite())
-        .ok_or_else(|| invalid(param, raw))
-}
-
 /// The `format` parameter's value, one of the words `param` allows.
 ///
 /// # Errors
 /// [`ApiError::InvalidParameter`] for any other word.
 pub fn format_value(param: &QueryParam, raw: &str) -> Result<Format, ApiError> {
     let allowed = match param.kind {
-        ParamKind::Enum(words) => words.contains(&raw),
+        Kind::Enum { words, .. } => words.contains(&raw),
         _ => false,
     };
     match raw {
@@ -263,36 +175,28 @@ pub fn generate_request(
         ..GenerateRequest::default()
     };
     let mut format = None;
-    for (param, raw) in query_pairs(query, GENERATE_PARAMS)? {
-        match param.name {
-            "peak_prominence" => request.peak_prominence = number(&param, &raw)?,
-            "peak_min_distance_s" => request.peak_min_distance_s = number(&param, &raw)?,
-            "fps" => request.fps = Some(number(&param, &raw)?),
-            "match_mode" => {
-                request.match_mode = match raw.as_str() {
-                    "rank" => MatchMode::Rank,
-                    "distance" => MatchMode::Distance,
-                    _ => return Err(invalid(&param, &raw)),
-                }
+    for (param, raw) in query_pairs(query, &GENERATE_PARAMS)? {
+        if param.name == "format" {
+            format = Some(format_value(&param, &raw)?);
+            continue;
+        }
+        // Parsed and range-checked by the table; only the field to set is chosen here.
+        match (param.name, param.parse(&raw)?) {
+            ("peak_prominence", Value::Number(v)) => request.peak_prominence = v,
+            ("peak_min_distance_s", Value::Number(v)) => request.peak_min_distance_s = v,
+            ("fps", Value::Number(v)) => request.fps = Some(v),
+            ("match_mode", Value::Word(w)) => {
+                request.match_mode = w.parse().map_err(|()| invalid(&param, &raw))?;
             }
-            "speaker" if raw.is_empty() => return Err(invalid(&param, &raw)),
-            "speaker" => request.speaker = Some(raw),
-            "no_repeat" => {
-                request.no_repeat = match raw.as_str() {
-                    "true" => true,
-                    "false" => false,
-                    _ => return Err(invalid(&param, &raw)),
-                }
+            ("speaker", Value::Text(name)) => request.speaker = Some(name),
+            ("no_repeat", Value::Bool(b)) => request.no_repeat = b,
+            ("seed", Value::U64(seed)) => request.seed = Some(seed),
+            (name, Value::Number(v)) => {
+                let i = (SCALE_NAMES.iter().position(|s| *s == name))
+                    .ok_or_else(|| invalid(&param, &raw))?;
+                request.scale[i] = v;
             }
-            "seed" => {
-                request.seed = Some(raw.parse::<u64>().map_err(|_| invalid(&param, &raw))?);
-            }
-            "format" => format = Some(format_value(&param, &raw)?),
-            name => {
-                if let Some(i) = SCALE_NAMES.iter().position(|s| *s == name) {
-                    request.scale[i] = number(&param, &raw)?;
-                }
-            }
+            _ => return Err(invalid(&param, &raw)),
         }
     }
     request.validate()?;
@@ -453,6 +357,7 @@ pub fn body_kind(headers: &HeaderMap) -> Result<BodyKind, ApiError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::matching::MatchMode;
     use axum::http::HeaderValue;
 
     fn accept(value: &str) -> HeaderMap {

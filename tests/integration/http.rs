@@ -25,10 +25,11 @@ use expressgesture::schedule::{
     Present, SCHEMA, Schedule, ScheduledGesture, Warning,
 };
 use expressgesture::segment::Hand;
-use expressgesture::server::negotiate::{GENERATE_PARAMS, ParamKind};
+use expressgesture::server::negotiate::GENERATE_PARAMS;
 use expressgesture::server::routes::ROUTES;
 use expressgesture::server::{AppState, ServeArgs, Settings};
 use expressgesture::timing::{self, PeakSettings};
+use expressgesture::tuning::Kind;
 use reqwest::StatusCode;
 use serde_json::Value;
 
@@ -1328,16 +1329,20 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
         .filter(|p| p["in"] == "query")
         .collect();
     let names: Vec<&str> = params.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    // The table of tuning parameters (and `format`): names, order, ranges and defaults.
     let parsed: Vec<&str> = GENERATE_PARAMS.iter().map(|p| p.name).collect();
     assert_eq!(names, parsed, "same parameters, same order");
-    for (doc_param, param) in params.iter().zip(GENERATE_PARAMS) {
+    for (doc_param, param) in params.iter().zip(GENERATE_PARAMS.iter()) {
         let schema = &doc_param["schema"];
         let name = param.name;
         match param.kind {
-            ParamKind::Number { min, max } => {
+            Kind::Number {
+                min, max, default, ..
+            } => {
                 assert_eq!(schema["type"], "number", "{name}");
                 assert_eq!(schema["minimum"].as_f64(), Some(min), "{name}");
                 assert_eq!(schema["maximum"].as_f64(), max, "{name}");
+                assert_eq!(schema["default"].as_f64(), default, "{name}");
                 // The engine's own validation agrees with the documented range.
                 let accepts = |v: f64| {
                     expressgesture::server::negotiate::generate_request(
@@ -1353,13 +1358,17 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
                     assert!(!accepts(max + 1e-9), "{name} above {max} accepted");
                 }
             }
-            ParamKind::U64 => {
+            Kind::U64 => {
                 assert_eq!(schema["type"], "integer");
                 assert_eq!(schema["minimum"], 0);
                 assert_eq!(schema["maximum"].as_u64(), Some(u64::MAX));
+                assert!(schema.get("default").is_none(), "{name}");
             }
-            ParamKind::Bool => assert_eq!(schema["type"], "boolean"),
-            ParamKind::Enum(words) => {
+            Kind::Bool => {
+                assert_eq!(schema["type"], "boolean");
+                assert_eq!(schema["default"], false, "{name}");
+            }
+            Kind::Enum { words, default } => {
                 let listed: Vec<&str> = schema["enum"]
                     .as_array()
                     .unwrap()
@@ -1367,8 +1376,9 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
                     .map(|v| v.as_str().unwrap())
                     .collect();
                 assert_eq!(listed, words, "{name}");
+                assert_eq!(schema["default"], default, "{name}");
             }
-            ParamKind::Text => {
+            Kind::Text => {
                 assert_eq!(schema["type"], "string");
                 assert_eq!(schema["minLength"], 1);
             }
