@@ -72,6 +72,11 @@ impl FormantAnalyzer {
         }
     }
 
+    /// How many low bins of a frame's spectrum [`frame`](Self::frame) reads.
+    pub fn bins(&self) -> usize {
+        self.n_bins
+    }
+
     /// Buffers for one analysis.
     pub fn scratch(&self) -> FormantScratch {
         FormantScratch {

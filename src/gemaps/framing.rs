@@ -90,7 +90,10 @@ impl Framer {
     /// frame (openSMILE's `e60`, the energy gate of the pitch).
     pub fn long_frame(&self, frame: &[f64], s: &mut FrameScratch) -> f64 {
         let pad = (NFFT60 - LEN60) / 2;
-        s.buf60.fill(0.0);
+        // The transform leaves its input as scratch: the zero padding is written every time,
+        // the frame's own samples overwrite the rest (a short frame is padded with zeros).
+        s.buf60[..pad].fill(0.0);
+        s.buf60[pad + frame.len().min(LEN60)..].fill(0.0);
         let mut e = 0.0;
         for (i, (&x, &w)) in frame.iter().zip(&self.gauss).enumerate() {
             let v = x * w;
@@ -111,7 +114,8 @@ impl Framer {
     /// Windows the 320 samples of `frame` and fills `s.spec20` and `s.mag20`.
     pub fn short_frame(&self, frame: &[f64], s: &mut FrameScratch) {
         let pad = (NFFT20 - LEN20) / 2;
-        s.buf20.fill(0.0);
+        s.buf20[..pad].fill(0.0);
+        s.buf20[pad + frame.len().min(LEN20)..].fill(0.0);
         // The reference's frames are float32; the formant chain is sensitive to that rounding.
         for (i, (&x, &w)) in frame.iter().zip(&self.hamming).enumerate() {
             s.buf20[pad + i] = ((x as f32) * (w as f32)) as f64;

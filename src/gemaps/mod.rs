@@ -57,6 +57,12 @@ const MAG_CACHE_FRAMES: usize = 4096;
 /// Energy gate of the pitch: frames whose windowed RMS is not above this are unvoiced.
 const PITCH_GATE_RMS: f64 = 0.001;
 
+/// Whether a 60 ms frame with windowed RMS `e60` passes the pitch's energy gate (compared in
+/// float32, as the reference stores it).
+fn passes_pitch_gate(e60: f64) -> bool {
+    (e60 as f32 as f64) > PITCH_GATE_RMS
+}
+
 /// Which openSMILE feature set to compute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum FeatureSet {
@@ -428,13 +434,11 @@ impl Extractor {
             .frames
             .iter()
             .zip(&e60)
-            .map(|(&(f, _), &e)| {
-                if (e as f32 as f64) > PITCH_GATE_RMS {
-                    f as f64
-                } else {
-                    0.0
-                }
-            })
+            .map(
+                |(&(f, _), &e)| {
+                    if passes_pitch_gate(e) { f as f64 } else { 0.0 }
+                },
+            )
             .collect();
         let semitones: Vec<f64> = f0.iter().map(|&f| semitone(f as f32)).collect();
 

@@ -11,13 +11,14 @@
 //! (`Extractor::analyze`), which stays the oracle of the tests.
 
 use rayon::prelude::*;
+use realfft::num_complex::Complex;
 
 use super::formants::Formants;
 use super::framing::{HOP, LEN20, LEN60, frame_count};
 use super::pitch::{Candidates, LANES, semitone, viterbi_smooth};
 use super::spectral::{SpectralFrame, mean_square};
 use super::voice::{Harmonics, JitterTracker};
-use super::{Extractor, INPUT_GAIN, MIN_SAMPLES, PITCH_GATE_RMS, Raw, SampleRange};
+use super::{Extractor, INPUT_GAIN, MIN_SAMPLES, Raw, SampleRange, passes_pitch_gate};
 
 /// Clip frames processed together by one task (amortises scratch set-up and task overhead).
 const CHUNK: usize = 32;
@@ -88,6 +89,10 @@ pub struct ClipFrames {
     short: Vec<Short>,
     /// float32 magnitudes of the 60 ms frames, per chunk of [`CHUNK`] frames, when cached.
     mags: Vec<Vec<f32>>,
+    /// Per chunk, when `cache_mag`: the low bins of the 20 ms spectra the formants read, for
+    /// the frames loud enough to be voiced (the pitch's energy gate), and where each frame's
+    /// bins start (`u32::MAX`: not kept, recomputed if needed).
+    spec20: Vec<(Vec<Complex<f64>>, Vec<u32>)>,
     cache_mag: bool,
 }
 
@@ -220,7 +225,14 @@ impl Extractor {
         let p = &*self.plan;
         let (n20, n60) = (need20.len(), need60.len());
         let cache_mag = n60 <= mag_cache_frames;
-        let chunks: Vec<(Vec<Long>, Vec<Short>, Vec<f32>)> = (0..n20.div_ceil(CHUNK))
+        let n_bins = p.formants.bins();
+        type Chunk = (
+            Vec<Long>,
+            Vec<Short>,
+            Vec<f32>,
+            (Vec<Complex<f64>>, Vec<u32>),
+        );
+        let chunks: Vec<Chunk> = (0..n20.div_ceil(CHUNK))
             .into_par_iter()
             .map_init(
                 || {
@@ -263,6 +275,10 @@ impl Extractor {
                         }
                     }
                     let mut short = vec![Short::default(); b - a];
+                    let (mut spec, mut spec_at) = (Vec::new(), Vec::new());
+                    if cache_mag {
+                        spec_at.resize(b - a, u32::MAX);
+                    }
                     // Whether prev_mag holds the magnitudes of frame i − 1.
                     let mut have_prev = false;
                     for i in a..b {
@@ -280,6 +296,10 @@ impl Extractor {
                         }
                         let frame = scaled(clip, lo + i, LEN20, buf);
                         p.framer.short_frame(frame, fs);
+                        if cache_mag && i < b60 && need60[i] && passes_pitch_gate(long[i - a].e60) {
+                            spec_at[i - a] = (spec.len() / n_bins) as u32;
+                            spec.extend_from_slice(&fs.spec20[..n_bins]);
+                        }
                         let prev = have_prev.then_some(prev_mag.as_slice());
                         short[i - a] = Short {
                             spec: p.spectral.frame(&fs.mag20, prev),
@@ -288,13 +308,13 @@ impl Extractor {
                         prev_mag.copy_from_slice(&fs.mag20);
                         have_prev = true;
                     }
-                    (long, short, mags)
+                    (long, short, mags, (spec, spec_at))
                 },
             )
             .collect();
         let long: Vec<Long> = chunks.iter().flat_map(|c| c.0.iter().copied()).collect();
         let short: Vec<Short> = chunks.iter().flat_map(|c| c.1.iter().copied()).collect();
-        let mags: Vec<Vec<f32>> = chunks.into_iter().map(|c| c.2).collect();
+        let (mags, spec20) = chunks.into_iter().map(|c| (c.2, c.3)).unzip();
         ClipFrames {
             clip_len: clip.len(),
             lo,
@@ -303,6 +323,7 @@ impl Extractor {
             long,
             short,
             mags,
+            spec20,
             cache_mag,
         }
     }
@@ -323,10 +344,12 @@ impl Extractor {
             ref long,
             ref short,
             ref mags,
+            ref spec20,
             cache_mag,
             ..
         } = *frames;
         let n60 = frames.need60.len();
+        let n_bins = p.formants.bins();
 
         // Stage 2, per segment: the pitch smoother and the energy gate decide voicing.
         let pitch: Vec<SegmentPitch> = grid
@@ -340,7 +363,7 @@ impl Extractor {
                     .iter()
                     .zip(l)
                     .map(|(&(f, _), fr)| {
-                        if (fr.e60 as f32 as f64) > PITCH_GATE_RMS {
+                        if passes_pitch_gate(fr.e60) {
                             f as f64
                         } else {
                             0.0
@@ -392,8 +415,18 @@ impl Extractor {
                     for &(i, f0_bits) in &keys[ka..kb] {
                         if i != last {
                             last = i;
-                            p.framer.short_frame(scaled(clip, lo + i, LEN20, buf), fs);
-                            form[i - a] = p.formants.frame(&fs.spec20, form_s);
+                            let kept = spec20.get(i / CHUNK).and_then(|(bins, at)| {
+                                let at = *at.get(i % CHUNK)? as usize;
+                                bins.get(at * n_bins..(at + 1) * n_bins)
+                            });
+                            let spec = match kept {
+                                Some(bins) => bins,
+                                None => {
+                                    p.framer.short_frame(scaled(clip, lo + i, LEN20, buf), fs);
+                                    &fs.spec20
+                                }
+                            };
+                            form[i - a] = p.formants.frame(spec, form_s);
                             if cache_mag {
                                 let m = &mags[i / CHUNK];
                                 let o = (i % CHUNK) * N_MAG60;

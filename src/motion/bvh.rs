@@ -560,16 +560,20 @@ pub fn write_as_read(motion: &Motion) -> String {
     let _ = writeln!(out, "Frame Time: {}", motion.frame_time_s());
     // Formatting the numbers is most of the work (about 0.2 µs each); blocks of frames are
     // formatted in parallel and joined in order, so the text is the same as sequentially.
+    let channels = skeleton.channel_count();
     let blocks: Vec<String> = (0..motion.frames().div_ceil(FRAMES_PER_BLOCK))
         .into_par_iter()
-        .map(|b| {
-            let frames = b * FRAMES_PER_BLOCK..motion.frames().min((b + 1) * FRAMES_PER_BLOCK);
-            let mut text = String::with_capacity(frames.len() * motion.frame(0).len() * 12);
-            for f in frames {
-                write_frame(&mut text, motion.frame(f));
-            }
-            text
-        })
+        .map_init(
+            || vec![(0, String::new()); channels],
+            |texts, b| {
+                let frames = b * FRAMES_PER_BLOCK..motion.frames().min((b + 1) * FRAMES_PER_BLOCK);
+                let mut text = String::with_capacity(frames.len() * channels * 12);
+                for f in frames {
+                    write_frame(&mut text, motion.frame(f), texts);
+                }
+                text
+            },
+        )
         .collect();
     for block in &blocks {
         out.push_str(block);
@@ -580,14 +584,22 @@ pub fn write_as_read(motion: &Motion) -> String {
 /// Frames formatted per parallel task by [`write_as_read`].
 const FRAMES_PER_BLOCK: usize = 64;
 
-/// One MOTION line: the channel values separated by spaces.
-fn write_frame(out: &mut String, values: &[f64]) {
-    for (i, v) in values.iter().enumerate() {
+/// One MOTION line: the channel values separated by spaces. `texts` holds each channel's last
+/// value (its bits) and its text: a channel that holds still (much of a body, every frame) is
+/// copied rather than formatted again.
+fn write_frame(out: &mut String, values: &[f64], texts: &mut [(u64, String)]) {
+    for (i, (v, (bits, text))) in values.iter().zip(texts.iter_mut()).enumerate() {
         if i > 0 {
             out.push(' ');
         }
-        // `{}` on f64 prints the shortest string that parses back to the same value.
-        let _ = write!(out, "{v}");
+        // A formatted value is never empty, so an empty text is one not yet written.
+        if text.is_empty() || v.to_bits() != *bits {
+            text.clear();
+            // `{}` on f64 prints the shortest string that parses back to the same value.
+            let _ = write!(text, "{v}");
+            *bits = v.to_bits();
+        }
+        out.push_str(text);
     }
     out.push('\n');
 }
@@ -675,6 +687,37 @@ mod tests {
             parse(crlf.as_bytes()).unwrap(),
             parse(SMALL.as_bytes()).unwrap()
         );
+    }
+
+    #[test]
+    fn held_channels_are_written_as_each_value_formatted_anew() {
+        // Values that repeat, change, change sign at zero and come back, over more than one
+        // block of frames.
+        let frames = 2 * FRAMES_PER_BLOCK + 3;
+        let base = parse(SMALL.as_bytes()).unwrap();
+        let values: Vec<f64> = (0..frames * 9)
+            .map(|i| match (i % 9, i / 9) {
+                (0, _) => 1.0 / 3.0,
+                (1, f) if f % 5 == 0 => -0.0,
+                (1, _) => 0.0,
+                (2, f) => (f / 7) as f64 * 1e-7,
+                (_, f) => (f % 3) as f64 + 0.1,
+            })
+            .collect();
+        let m = Motion::new(base.skeleton().clone(), 0.01, values.clone()).unwrap();
+        let text = write_as_read(&m);
+        let motion = text.split("Frame Time: 0.01\n").nth(1).unwrap();
+        let expected: String = values
+            .chunks(9)
+            .map(|f| {
+                f.iter()
+                    .map(|v| format!("{v}"))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+                    + "\n"
+            })
+            .collect();
+        assert_eq!(motion, expected);
     }
 
     #[test]
