@@ -5,10 +5,14 @@
 //! validation, the timing stage's checks and the `openapi.yaml` test all read [`ALL`].
 //!
 //! The table is plain data with no dependency on the stages that use the values, so every
-//! stage can read it. A parameter that is not a number takes one of the other [`Kind`]s; one
-//! that none fits (a list of labels, say) gets its own variant here, with its rule in
-//! [`Param::describe`] and its parsing in [`Param::parse`]: `match` on `Kind` then shows every
-//! reader (CLI, HTTP, the OpenAPI test) that has to learn it.
+//! stage can read it. A parameter that is not a number takes one of the other [`Kind`]s: a
+//! name checked against what the engine holds (`speaker`; a `rig` would be the same) is
+//! [`Kind::Text`], and the engine refuses an unknown one as it refuses an unknown speaker. One
+//! that no kind fits — a list such as `labels` (comma-separated words, since a repeated query
+//! parameter is refused) — gets its own variant here, with its rule in [`Param::describe`], its
+//! parsing in [`Param::parse`] and a [`Value`] variant; the compiler's exhaustive `match`es then
+//! point at every reader that has to learn it (the CLI's value parser, the HTTP query's field
+//! assignment, the OpenAPI test).
 
 use std::fmt;
 
