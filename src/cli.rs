@@ -284,6 +284,11 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
+    /// Write the animation on this character's skeleton (a BVH file with a humanoid skeleton:
+    /// its hierarchy, names, offsets and channel order are kept) instead of the standard rig.
+    /// BVH output only.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
     /// The gesture database file, or @builtin for the one compiled in.
     #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
     db: Source,
@@ -294,8 +299,40 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
+/// The plan from the standard rig onto the skeleton of the BVH file `path`.
+fn user_rig(path: &Path) -> Result<motion::Retarget, Failure> {
+    let context = || format!("--rig {}", path.display());
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("{}: cannot read the file", context()))
+        .map_err(Failure::Input)?;
+    let rig = motion::bvh::parse(&bytes)
+        .with_context(context)
+        .map_err(Failure::Input)?;
+    let standard = motion::rig::standard_rig();
+    motion::Retarget::plan(
+        &standard,
+        &motion::retarget::bind_pose(&standard),
+        &motion::JointMap::default(),
+        rig.skeleton(),
+        &motion::retarget::reference_pose(&rig),
+    )
+    .with_context(context)
+    .map_err(Failure::Input)
+}
+
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let request = args.tuning.request(args.input.max_audio_s)?;
+    let format = args
+        .output
+        .as_deref()
+        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
+    if args.rig.is_some() && format != AnimationFormat::Bvh {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--rig writes BVH only; give -o a .bvh name (GLB output is on the standard rig)"
+        )));
+    }
+    // The user's rig first: a skeleton that cannot be retargeted fails before any work.
+    let onto_user_rig = args.rig.as_deref().map(user_rig).transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),
@@ -323,13 +360,16 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let format = args
-        .output
-        .as_deref()
-        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
-    let animation = engine
-        .render(&motion, &schedule, format)
-        .map_err(Failure::internal)?;
+    let animation = match &onto_user_rig {
+        // The user's skeleton as it is, channel order and all.
+        Some(plan) => {
+            let on_rig = plan.apply(&motion).map_err(Failure::internal)?;
+            motion::bvh::write_as_read(&on_rig).into_bytes()
+        }
+        None => engine
+            .render(&motion, &schedule, format)
+            .map_err(Failure::internal)?,
+    };
     // Both files are written before either is renamed into place: a failure leaves neither.
     let schedule_file = match &args.schedule {
         Some(path) => Some(Staged::new(path, &json_bytes(&schedule)?)?),

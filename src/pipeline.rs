@@ -15,7 +15,8 @@ use crate::gemaps::{Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
-use crate::motion::{Motion, bvh};
+use crate::motion::retarget::{self, Retarget};
+use crate::motion::{BodySpace, JointMap, Motion, Unit, UpAxis, bvh, rig};
 use crate::params::Parameter;
 use crate::pitch::{PitchSettings, PitchTracker};
 use crate::schedule::{
@@ -288,6 +289,9 @@ pub struct Engine<D: AsRef<[u8]>> {
     extractor: Extractor,
     tracker: PitchTracker,
     animator: Animator,
+    /// From the database's skeleton onto the standard rig, planned at load; `None` when the
+    /// database is on the standard rig already.
+    onto_standard_rig: Option<Retarget>,
     /// The table's parameters on the rank grid, computed once.
     rank_index: RankIndex,
     /// Each stroke's wrists at its first and last frame, widened once.
@@ -389,6 +393,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
             message,
         };
         let animator = Animator::new(db.meta()).map_err(unanimatable)?;
+        let onto_standard_rig = plan_onto_standard_rig(db.meta())
+            .map_err(|e| unanimatable(format!("cannot retarget onto the standard rig: {e}")))?;
         // A table stored without motion (as the benchmarks build) can be searched, not animated.
         for id in 0..db.len() {
             let frames = db
@@ -429,6 +435,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
             animator,
+            onto_standard_rig,
             lanes: Lanes::new(LaneSizes::all_cores())
                 .map_err(|source| LoadError::Threads { source })?,
         })
@@ -508,6 +515,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             let seed = request.seed.unwrap_or(0);
             (self.animator).animate(&self.db, &table, &plan.strokes, duration_s, fps, seed)
         })?;
+        let motion = info_span!("retarget").in_scope(|| self.on_standard_rig(motion))?;
         let header = self.header(clip, fps, request);
         let analysed = analysed_windows(&timing.slots, &windows);
         let warnings = timing.slots.is_empty().then(Warning::no_pitch_peaks);
@@ -526,6 +534,16 @@ impl<D: AsRef<[u8]>> Engine<D> {
             schedule.map_err(PipelineError::internal("schedule"))?,
             motion,
         ))
+    }
+
+    /// A motion on the database's skeleton, carried onto the standard rig.
+    fn on_standard_rig(&self, motion: Motion) -> Result<Motion, PipelineError> {
+        match &self.onto_standard_rig {
+            Some(plan) => plan
+                .apply(&motion)
+                .map_err(PipelineError::internal("retargeting")),
+            None => Ok(motion),
+        }
     }
 
     /// The speaker's id in the database, when the request names one.
@@ -584,11 +602,50 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 .map(String::into_bytes)
                 .map_err(PipelineError::internal("BVH output")),
             AnimationFormat::Glb => {
-                crate::motion::glb::write(motion, &self.db.meta().space, schedule)
+                crate::motion::glb::write(motion, &self.output_space(), schedule)
                     .map_err(PipelineError::internal("GLB output"))
             }
         }
     }
+
+    /// The unit and up axis of the engine's output: the standard rig's (centimetres, Y up) when
+    /// the engine retargets onto it, else the database's own (it is on the standard rig).
+    fn output_space(&self) -> BodySpace {
+        match self.onto_standard_rig {
+            Some(_) => BodySpace {
+                unit: Unit::Cm,
+                unit_detected: false,
+                up: UpAxis::Y,
+            },
+            None => self.db.meta().space,
+        }
+    }
+}
+
+/// The retargeting from a database's skeleton onto the standard rig, its stored rest pose as
+/// the source's reference and its stored roles naming the joints; `None` for a database exactly
+/// on the standard rig (same hierarchy and offsets).
+fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>, String> {
+    let standard = rig::standard_rig();
+    let skeleton = &meta.skeleton;
+    let same = skeleton.same_topology(&standard)
+        && skeleton
+            .joints()
+            .iter()
+            .zip(standard.joints())
+            .all(|(a, b)| a.offset == b.offset);
+    if same {
+        return Ok(None);
+    }
+    Retarget::plan(
+        skeleton,
+        &meta.rest_pose.values,
+        &JointMap::naming(&meta.roles, skeleton),
+        &standard,
+        &retarget::bind_pose(&standard),
+    )
+    .map(Some)
+    .map_err(|e| e.to_string())
 }
 
 /// Pitch peaks → slots, with the request's peak settings.
@@ -706,7 +763,8 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        self.lanes.run(|| bvh::write(&motion).ok())
+        self.lanes
+            .run(|| bvh::write(&self.on_standard_rig(motion).ok()?).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {

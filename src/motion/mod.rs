@@ -5,8 +5,9 @@
 //! common output layout of `docs/architecture.md` §1, [`fk`] runs forward kinematics,
 //! [`rig`] builds the standard rig (Mixamo names, T-pose, fingers),
 //! [`euler`] converts rotation channels and Euler angles to and from glam rotations,
-//! [`units`] names length units and up axes, [`roles`] finds the joints the expressive parameters need (hips, arms, fingertips) through a
-//! joint-name map, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
+//! [`units`] names length units and up axes, [`roles`] finds the joints the expressive
+//! parameters need (hips, arms, fingertips) from names and structure, [`retarget`] carries a
+//! motion from one humanoid skeleton onto another, and [`body`] turns a motion into pelvis-relative positions in metres, Y up
 //! (the body frame of §1), including the [`WristTrack`] the stroke segmenter reads; [`glb`]
 //! writes a motion as glTF 2.0 binary for game engines and viewers.
 //!
@@ -20,12 +21,14 @@ pub mod euler;
 pub mod fk;
 pub mod glb;
 pub mod layout;
+pub mod retarget;
 pub mod rig;
 pub mod roles;
 pub mod units;
 
 pub use body::{BodySpace, BodyTrack, WristTrack, wrist_track};
-pub use roles::{ArmRoles, JointMap, JointRoles, RoleError};
+pub use retarget::{Retarget, RetargetError};
+pub use roles::{ArmRoles, HumanoidRoles, JointMap, JointRoles, LegRoles, RoleError};
 pub use units::{Unit, UnitError, UpAxis};
 
 /// Which hand performs a stroke.

@@ -376,3 +376,87 @@ fn db_inspect_and_verify_name_the_builtin_database() {
     let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert!(summary["id"].as_str().unwrap().starts_with("sha256:"));
 }
+
+#[test]
+fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let standard = dir.path().join("standard.bvh");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "-o",
+        standard.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let on_standard =
+        expressgesture::motion::bvh::parse(&std::fs::read(&standard).unwrap()).unwrap();
+    assert_eq!(
+        on_standard.skeleton(),
+        &expressgesture::motion::rig::standard_rig()
+    );
+
+    let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
+    let rig = expressgesture::motion::bvh::parse(&std::fs::read(&rig_path).unwrap()).unwrap();
+    let out = dir.path().join("cmu.bvh");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        rig_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let on_rig = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(on_rig.skeleton(), rig.skeleton());
+    assert_eq!(on_rig.frames(), on_standard.frames());
+}
+
+#[test]
+fn a_rig_without_arms_is_refused_naming_the_missing_role() {
+    let dir = tempfile::tempdir().unwrap();
+    let snake = write_temp(
+        &dir,
+        "snake.bvh",
+        b"HIERARCHY\nROOT Head\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\nJOINT Tail\n{\nOFFSET 0 0 -10\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 0 -5\n}\n}\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n",
+    );
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        snake.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(
+        last.contains("--rig") && last.contains("left wrist"),
+        "{last}"
+    );
+}
+
+#[test]
+fn a_rig_with_glb_output_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
+    let out = dir.path().join("cmu.glb");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        rig_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(last.contains("--rig writes BVH only"), "{last}");
+    assert!(!out.exists());
+}

@@ -12,6 +12,7 @@ mod gemaps_shared;
 mod http;
 mod http_engine;
 mod motion_bvh;
+mod motion_retarget;
 mod pipeline;
 mod pitch_praat;
 mod segment_uci;
