@@ -299,8 +299,9 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
-/// The plan from the standard rig onto the skeleton of the BVH file `path`.
-fn user_rig(path: &Path) -> Result<motion::Retarget, Failure> {
+/// The plan from the standard rig onto the skeleton of the BVH file `path`; `source` is the
+/// standard rig as the engine writes it (its root's offset may differ: position channels carry it).
+fn user_rig(path: &Path, source: &motion::Skeleton) -> Result<motion::Retarget, Failure> {
     let context = || format!("--rig {}", path.display());
     let bytes = std::fs::read(path)
         .with_context(|| format!("{}: cannot read the file", context()))
@@ -310,7 +311,7 @@ fn user_rig(path: &Path) -> Result<motion::Retarget, Failure> {
         .map_err(Failure::Input)?;
     let standard = motion::rig::standard_rig();
     motion::Retarget::plan(
-        &standard,
+        source,
         &motion::retarget::bind_pose(&standard),
         &motion::JointMap::default(),
         rig.skeleton(),
@@ -332,7 +333,11 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         )));
     }
     // The user's rig first: a skeleton that cannot be retargeted fails before any work.
-    let onto_user_rig = args.rig.as_deref().map(user_rig).transpose()?;
+    let standard = motion::rig::standard_rig();
+    args.rig
+        .as_deref()
+        .map(|path| user_rig(path, &standard))
+        .transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),
@@ -360,9 +365,10 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let animation = match &onto_user_rig {
+    let animation = match &args.rig {
         // The user's skeleton as it is, channel order and all.
-        Some(plan) => {
+        Some(path) => {
+            let plan = user_rig(path, motion.skeleton())?;
             let on_rig = plan.apply(&motion).map_err(Failure::internal)?;
             motion::bvh::write_as_read(&on_rig).into_bytes()
         }

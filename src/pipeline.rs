@@ -624,7 +624,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
 
 /// The retargeting from a database's skeleton onto the standard rig, its stored rest pose as
 /// the source's reference and its stored roles naming the joints; `None` for a database exactly
-/// on the standard rig (same hierarchy and offsets).
+/// on the standard rig: the same hierarchy, names, channels and offsets (the root's offset
+/// aside, which its position channels replace).
 fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>, String> {
     let standard = rig::standard_rig();
     let skeleton = &meta.skeleton;
@@ -633,7 +634,10 @@ fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>
             .joints()
             .iter()
             .zip(standard.joints())
-            .all(|(a, b)| a.offset == b.offset);
+            .all(|(a, b)| {
+                let positioned = a.channels.iter().filter(|c| !c.is_rotation()).count() == 3;
+                a.offset == b.offset || (a.parent.is_none() && positioned)
+            });
     if same {
         return Ok(None);
     }
@@ -777,5 +781,16 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
             "standardize": self.model.standardize,
             "training": self.model.training,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_builtin_database_is_on_the_standard_rig_and_skips_retargeting() {
+        let db = crate::db::open_source(&Source::BuiltIn).unwrap();
+        assert!(plan_onto_standard_rig(db.meta()).unwrap().is_none());
     }
 }

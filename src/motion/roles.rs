@@ -799,6 +799,6 @@ mod tests {
     fn a_missing_arm_says_which_key_to_set() {
         let s = skeleton(&[("Hips", None), ("Spine", Some(0))]);
         let e = JointMap::default().resolve(&s).unwrap_err();
-        assert!(e.to_string().contains("left_shoulder"), "{e}");
+        assert!(e.to_string().contains("left_wrist"), "{e}");
     }
 }

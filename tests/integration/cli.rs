@@ -394,10 +394,13 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
     );
     let on_standard =
         expressgesture::motion::bvh::parse(&std::fs::read(&standard).unwrap()).unwrap();
-    assert_eq!(
-        on_standard.skeleton(),
-        &expressgesture::motion::rig::standard_rig()
-    );
+    // The standard rig, its root's offset aside (the root's position channels carry it).
+    let standard_rig = expressgesture::motion::rig::standard_rig();
+    let written = on_standard.skeleton();
+    assert!(written.same_topology(&standard_rig));
+    for (a, b) in written.joints().iter().zip(standard_rig.joints()).skip(1) {
+        assert_eq!(a, b);
+    }
 
     let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
     let rig = expressgesture::motion::bvh::parse(&std::fs::read(&rig_path).unwrap()).unwrap();
