@@ -61,6 +61,7 @@ paths:
         - $ref: '#/components/parameters/NoRepeat'
         - $ref: '#/components/parameters/Fps'
         - $ref: '#/components/parameters/Seed'
+        - $ref: '#/components/parameters/Rig'
         - $ref: '#/components/parameters/GestureFormat'
         - $ref: '#/components/parameters/RequestId'
       requestBody:
@@ -123,10 +124,55 @@ paths:
                   the Schedule JSON in `asset.extras`.
         '400': {$ref: '#/components/responses/BadRequest'}
         '401': {$ref: '#/components/responses/Unauthorized'}
+        '404': {$ref: '#/components/responses/UnknownRig'}
         '406': {$ref: '#/components/responses/NotAcceptable'}
         '413': {$ref: '#/components/responses/TooLarge'}
         '415': {$ref: '#/components/responses/UnsupportedMediaType'}
         '422': {$ref: '#/components/responses/Unprocessable'}
+        '500': {$ref: '#/components/responses/Internal'}
+        '503': {$ref: '#/components/responses/Unavailable'}
+        '504': {$ref: '#/components/responses/DeadlineExceeded'}
+  /v1/rigs:
+    post:
+      operationId: storeRig
+      summary: Store a character's skeleton for `rig=ID`
+      description: |
+        The body is a character file: BVH, glTF 2.0 binary (GLB) or glTF JSON (its buffers are
+        not needed), recognised from the bytes; `Content-Type` is not consulted. Its humanoid
+        joints are found from names and structure (Mixamo, Unity Humanoid, Rigify, Bandai, CMU
+        conventions). For glTF the skeleton is the first skin's joints in their bind pose (the
+        nodes' rest transforms). The answer's `id` is the SHA-256 of the bytes; uploading the same
+        file again answers the same id. The service keeps at most `--max-rigs` characters (64 by
+        default), in memory: beyond that the least recently stored is evicted, and `rig=ID` then
+        answers 404 `unknown_rig` (upload it again). Files are limited to `--max-rig-mib` (16 MiB
+        by default).
+      parameters:
+        - $ref: '#/components/parameters/RequestId'
+      requestBody:
+        required: true
+        description: The character file (BVH, GLB or glTF JSON).
+        content:
+          application/octet-stream:
+            schema: {type: string, format: binary}
+          model/gltf-binary:
+            schema: {type: string, format: binary}
+          model/gltf+json:
+            schema: {type: string, format: binary}
+          application/x-bvh:
+            schema: {type: string, format: binary}
+      responses:
+        '201':
+          description: Stored.
+          headers:
+            X-Request-Id: {$ref: '#/components/headers/RequestId'}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/StoredRig'}
+        '400': {$ref: '#/components/responses/BadRequest'}
+        '401': {$ref: '#/components/responses/Unauthorized'}
+        '406': {$ref: '#/components/responses/NotAcceptable'}
+        '413': {$ref: '#/components/responses/TooLarge'}
+        '422': {$ref: '#/components/responses/NotHumanoid'}
         '500': {$ref: '#/components/responses/Internal'}
         '503': {$ref: '#/components/responses/Unavailable'}
         '504': {$ref: '#/components/responses/DeadlineExceeded'}
@@ -395,6 +441,16 @@ components:
       description: Seeded alternative takes; without it the deterministic best choice.
       schema: {type: integer, minimum: 0, maximum: 18446744073709551615}
       example: 42
+    Rig:
+      name: rig
+      in: query
+      description: |
+        A stored character's id (`POST /v1/rigs`): the BVH answer is on that skeleton (its
+        hierarchy, names, offsets and channel order) instead of the standard rig. BVH and JSON
+        only (`format=glb` with `rig` is a 400); 404 `unknown_rig` when no character is stored
+        under the id (never stored, or evicted).
+      schema: {type: string, minLength: 1}
+      example: sha256:0f2c…
     Format:
       name: format
       in: query
@@ -440,7 +496,8 @@ components:
       description: |
         `invalid_parameter` (a query or path value out of range, unknown or repeated; the message
         names it and its allowed range), `empty_body`, `invalid_multipart` (unreadable multipart
-        or no `audio` field), `unknown_speaker`, `bad_request` (the body could not be read).
+        or no `audio` field), `unknown_speaker`, `bad_request` (the body could not be read),
+        `invalid_rig` (POST /v1/rigs: the body is no readable BVH, GLB or glTF skeleton).
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:
@@ -461,6 +518,20 @@ components:
       content:
         application/json:
           schema: {$ref: '#/components/schemas/Error'}
+    UnknownRig:
+      description: '`unknown_rig`: `rig` names no stored character (never stored, or evicted; upload it again).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
+    NotHumanoid:
+      description: '`not_humanoid`: the skeleton was read but a humanoid role is missing (the message names it, e.g. the left wrist).'
+      headers:
+        X-Request-Id: {$ref: '#/components/headers/RequestId'}
+      content:
+        application/json:
+          schema: {$ref: '#/components/schemas/Error'}
     NotAcceptable:
       description: '`not_acceptable`: `Accept` allows no format the route serves.'
       headers:
@@ -469,7 +540,7 @@ components:
         application/json:
           schema: {$ref: '#/components/schemas/Error'}
     TooLarge:
-      description: '`body_too_large` (over the body limit) or `audio_too_long` (over the audio limit, 600 s by default).'
+      description: '`body_too_large` (over the body limit, or for POST /v1/rigs the rig file limit) or `audio_too_long` (over the audio limit, 600 s by default).'
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:
@@ -537,8 +608,10 @@ components:
                 - invalid_multipart
                 - unknown_speaker
                 - bad_request
+                - invalid_rig
                 - unauthorized
                 - not_found
+                - unknown_rig
                 - method_not_allowed
                 - not_acceptable
                 - body_too_large
@@ -548,12 +621,27 @@ components:
                 - audio_too_short
                 - invalid_samples
                 - sample_rate_too_low
+                - not_humanoid
                 - internal_error
                 - overloaded
                 - not_ready
                 - deadline_exceeded
             message: {type: string, description: What was wrong and how to fix it.}
             request_id: {type: string}
+    StoredRig:
+      type: object
+      required: [id, format, joints, roles]
+      properties:
+        id: {type: string, description: '`sha256:` and the hex SHA-256 of the uploaded bytes.'}
+        format: {type: string, enum: [bvh, glb, gltf]}
+        joints: {type: integer, minimum: 1, description: Joints of the skeleton (end sites not counted).}
+        roles:
+          type: object
+          description: |
+            The joint found for each role: `hips`, `spine` and `neck` (lists, bottom first),
+            `head`, per side `<side>_clavicle` (when there is one), `_shoulder`, `_elbow`,
+            `_wrist`, and `_hip`, `_knee`, `_ankle`, `_toe` where legs are found.
+          additionalProperties: true
     Status:
       type: object
       required: [status]

@@ -284,9 +284,10 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
-    /// Write the animation on this character's skeleton (a BVH file with a humanoid skeleton:
-    /// its hierarchy, names, offsets and channel order are kept) instead of the standard rig.
-    /// BVH output only.
+    /// Write the animation on this character's skeleton instead of the standard rig: a BVH file
+    /// (its hierarchy, names, offsets and channel order are kept) or a GLB / glTF file (the
+    /// first skin's joints, names and hierarchy, as BVH with the bind pose as zero pose). BVH
+    /// output only.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
     /// The gesture database file, or @builtin for the one compiled in.
@@ -299,26 +300,14 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
-/// The plan from the standard rig onto the skeleton of the BVH file `path`; `source` is the
-/// standard rig as the engine writes it (its root's offset may differ: position channels carry it).
-fn user_rig(path: &Path, source: &motion::Skeleton) -> Result<motion::Retarget, Failure> {
-    let context = || format!("--rig {}", path.display());
+/// The character of `--rig FILE`, read and checked before any other work.
+fn read_character(path: &Path) -> Result<motion::character::Character, Failure> {
     let bytes = std::fs::read(path)
-        .with_context(|| format!("{}: cannot read the file", context()))
+        .with_context(|| format!("--rig {}: cannot read the file", path.display()))
         .map_err(Failure::Input)?;
-    let rig = motion::bvh::parse(&bytes)
-        .with_context(context)
-        .map_err(Failure::Input)?;
-    let standard = motion::rig::standard_rig();
-    motion::Retarget::plan(
-        source,
-        &motion::retarget::bind_pose(&standard),
-        &motion::JointMap::default(),
-        rig.skeleton(),
-        &motion::retarget::reference_pose(&rig),
-    )
-    .with_context(context)
-    .map_err(Failure::Input)
+    motion::character::Character::read(&bytes)
+        .with_context(|| format!("--rig {}", path.display()))
+        .map_err(Failure::Input)
 }
 
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
@@ -333,11 +322,7 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         )));
     }
     // The user's rig first: a skeleton that cannot be retargeted fails before any work.
-    let standard = motion::rig::standard_rig();
-    args.rig
-        .as_deref()
-        .map(|path| user_rig(path, &standard))
-        .transpose()?;
+    let character = args.rig.as_deref().map(read_character).transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),
@@ -365,13 +350,12 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let animation = match &args.rig {
+    let animation = match &character {
         // The user's skeleton as it is, channel order and all.
-        Some(path) => {
-            let plan = user_rig(path, motion.skeleton())?;
-            let on_rig = plan.apply(&motion).map_err(Failure::internal)?;
-            motion::bvh::write_as_read(&on_rig).into_bytes()
-        }
+        Some(character) => character
+            .write_bvh(&motion)
+            .map_err(Failure::internal)?
+            .into_bytes(),
         None => engine
             .render(&motion, &schedule, format)
             .map_err(Failure::internal)?,

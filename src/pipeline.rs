@@ -15,6 +15,7 @@ use crate::gemaps::{Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
+use crate::motion::character::Character;
 use crate::motion::retarget::{self, Retarget};
 use crate::motion::{BodySpace, JointMap, Motion, Unit, UpAxis, bvh, rig};
 use crate::params::Parameter;
@@ -228,6 +229,19 @@ pub trait GestureService: Send + Sync + 'static {
         audio: &[u8],
         request: &GenerateRequest,
         animation: Option<AnimationFormat>,
+    ) -> Result<Generated, PipelineError>;
+
+    /// As [`generate`](Self::generate) with a BVH answer, the animation written on
+    /// `character`'s skeleton (its hierarchy, names, offsets and channel order) instead of the
+    /// standard rig.
+    ///
+    /// # Errors
+    /// As [`generate`](Self::generate).
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
     ) -> Result<Generated, PipelineError>;
 
     /// What `db inspect --json` prints for the serving database.
@@ -536,6 +550,26 @@ impl<D: AsRef<[u8]>> Engine<D> {
         ))
     }
 
+    /// The request's settings checked, the audio decoded, then [`run`](Self::run).
+    fn decode_and_run(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Settings first, so a bad parameter is reported before the audio is decoded.
+        request.validate()?;
+        let clip = crate::audio::decode(
+            audio,
+            &DecodeLimits {
+                max_duration_s: request.max_audio_s,
+            },
+        )?;
+        self.run(&clip, request)
+    }
+
     /// A motion on the database's skeleton, carried onto the standard rig.
     fn on_standard_rig(&self, motion: Motion) -> Result<Motion, PipelineError> {
         match &self.onto_standard_rig {
@@ -733,15 +767,7 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         if !Lanes::on_a_lane() {
             return self.lanes.run(|| self.generate(audio, request, animation));
         }
-        // Settings first, so a bad parameter is reported before the audio is decoded.
-        request.validate()?;
-        let clip = crate::audio::decode(
-            audio,
-            &DecodeLimits {
-                max_duration_s: request.max_audio_s,
-            },
-        )?;
-        let (schedule, motion) = self.run(&clip, request)?;
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
         let animation = match animation {
             Some(format) => Some(self.render(&motion, &schedule, format)?),
             None => None,
@@ -758,6 +784,27 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
             summary: self.db.summary(),
         })
         .unwrap_or_default()
+    }
+
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError> {
+        if !Lanes::on_a_lane() {
+            return self
+                .lanes
+                .run(|| self.generate_on_character(audio, request, character));
+        }
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
+        let animation = character
+            .write_bvh(&motion)
+            .map_err(PipelineError::internal("retargeting onto the character"))?;
+        Ok(Generated {
+            schedule,
+            animation: Some(animation.into_bytes()),
+        })
     }
 
     fn gesture_json(&self, id: u32) -> Option<serde_json::Value> {
@@ -789,8 +836,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_builtin_database_is_on_the_standard_rig_and_skips_retargeting() {
+    fn a_database_on_the_standard_rig_skips_retargeting_and_any_other_is_carried_onto_it() {
         let db = crate::db::open_source(&Source::BuiltIn).unwrap();
-        assert!(plan_onto_standard_rig(db.meta()).unwrap().is_none());
+        let standard = rig::standard_rig();
+        // The built-in database, whichever skeleton it is on, ends on the standard rig.
+        match plan_onto_standard_rig(db.meta()).unwrap() {
+            Some(plan) => assert_eq!(plan.target(), &standard),
+            None => assert!(db.meta().skeleton.same_topology(&standard)),
+        }
+        // The same metadata on the standard rig itself (its root offset moved, which the
+        // root's position channels carry) needs no plan.
+        let mut meta = db.meta().clone();
+        let mut joints = standard.joints().to_vec();
+        joints[0].offset = [0.0, 0.0, 0.0];
+        meta.skeleton = crate::motion::Skeleton::new(joints).unwrap();
+        assert!(plan_onto_standard_rig(&meta).unwrap().is_none());
     }
 }

@@ -17,6 +17,7 @@
 
 pub mod body;
 pub mod bvh;
+pub mod character;
 pub mod euler;
 pub mod fk;
 pub mod glb;

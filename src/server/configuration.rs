@@ -39,6 +39,12 @@ pub struct ServeArgs {
     /// Largest request body, MiB.
     #[arg(long, env = "EXPRESSGESTURE_MAX_BODY_MIB", default_value_t = 64)]
     pub max_body_mib: u64,
+    /// Characters kept for `rig=ID` (`POST /v1/rigs`); the oldest is evicted beyond this.
+    #[arg(long, env = "EXPRESSGESTURE_MAX_RIGS", default_value_t = 64)]
+    pub max_rigs: usize,
+    /// Largest character file `POST /v1/rigs` takes, MiB.
+    #[arg(long, env = "EXPRESSGESTURE_MAX_RIG_MIB", default_value_t = 16)]
+    pub max_rig_mib: u64,
     /// Longest audio accepted, seconds.
     #[arg(long, env = "EXPRESSGESTURE_MAX_AUDIO_S", default_value_t = 600.0)]
     pub max_audio_s: f64,
@@ -64,6 +70,8 @@ impl Default for ServeArgs {
             engine_threads: None,
             queue: None,
             max_body_mib: 64,
+            max_rigs: 64,
+            max_rig_mib: 16,
             max_audio_s: 600.0,
             deadline_s: 60.0,
             api_key: None,
@@ -110,6 +118,10 @@ pub struct Settings {
     pub queue: usize,
     /// Largest request body, bytes.
     pub max_body_bytes: usize,
+    /// Characters kept (≥ 1).
+    pub max_rigs: usize,
+    /// Largest character file, bytes (≤ the body limit).
+    pub max_rig_bytes: usize,
     /// Longest audio accepted, seconds.
     pub max_audio_s: f64,
     /// Generation deadline from arrival.
@@ -165,6 +177,21 @@ impl Settings {
         }
         let max_body_bytes = usize::try_from(args.max_body_mib * 1024 * 1024)
             .map_err(|_| err("--max-body-mib", "too large for this platform".into()))?;
+        if !(1..=65_536).contains(&args.max_rigs) {
+            return Err(err(
+                "--max-rigs",
+                format!("must be 1–65536, got {}", args.max_rigs),
+            ));
+        }
+        if !(1..=args.max_body_mib).contains(&args.max_rig_mib) {
+            return Err(err(
+                "--max-rig-mib",
+                format!(
+                    "must be 1–{} (the body limit, --max-body-mib), got {}",
+                    args.max_body_mib, args.max_rig_mib
+                ),
+            ));
+        }
         if !(args.max_audio_s.is_finite() && args.max_audio_s > 0.0) {
             return Err(err(
                 "--max-audio-s",
@@ -197,6 +224,9 @@ impl Settings {
             engine_threads,
             queue,
             max_body_bytes,
+            max_rigs: args.max_rigs,
+            // Within the body limit, checked above, so it fits as that does.
+            max_rig_bytes: (args.max_rig_mib * 1024 * 1024) as usize,
             max_audio_s: args.max_audio_s,
             deadline: Duration::from_secs_f64(args.deadline_s),
             api_key,
@@ -260,7 +290,7 @@ impl fmt::Display for Settings {
         write!(
             f,
             "addr={} db={} model={} workers={} engine_threads={} queue={} max_body_mib={} \
-             max_audio_s={} deadline_s={} api_key={} cors_origin={}",
+             max_rigs={} max_rig_mib={} max_audio_s={} deadline_s={} api_key={} cors_origin={}",
             self.addr,
             self.db,
             self.model,
@@ -268,6 +298,8 @@ impl fmt::Display for Settings {
             self.engine_threads,
             self.queue,
             self.max_body_bytes / (1024 * 1024),
+            self.max_rigs,
+            self.max_rig_bytes / (1024 * 1024),
             self.max_audio_s,
             self.deadline.as_secs_f64(),
             if self.api_key.is_some() {

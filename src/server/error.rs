@@ -30,8 +30,10 @@ pub const CODES: &[(u16, &str)] = &[
     (400, "invalid_multipart"),
     (400, "unknown_speaker"),
     (400, "bad_request"),
+    (400, "invalid_rig"),
     (401, "unauthorized"),
     (404, "not_found"),
+    (404, "unknown_rig"),
     (405, "method_not_allowed"),
     (406, "not_acceptable"),
     (413, "body_too_large"),
@@ -41,6 +43,7 @@ pub const CODES: &[(u16, &str)] = &[
     (422, "audio_too_short"),
     (422, "invalid_samples"),
     (422, "sample_rate_too_low"),
+    (422, "not_humanoid"),
     (500, "internal_error"),
     (503, "overloaded"),
     (503, "not_ready"),
@@ -69,6 +72,20 @@ pub enum ApiError {
     /// 400 `bad_request`: the body could not be read (the client went away mid-upload, …).
     #[error("{0}")]
     BadRequest(String),
+    /// 400 `invalid_rig`: a `POST /v1/rigs` body that is no readable BVH, GLB or glTF
+    /// skeleton.
+    #[error("{0}; send a BVH, GLB or glTF file with a humanoid skeleton")]
+    InvalidRig(String),
+    /// 422 `not_humanoid`: a readable skeleton whose humanoid roles cannot be found (the message
+    /// names the missing one).
+    #[error("{0}")]
+    NotHumanoid(String),
+    /// 404 `unknown_rig`: `rig=ID` names no stored character.
+    #[error(
+        "no stored rig {0:?}: upload the character with POST /v1/rigs (the store keeps a bounded \
+         number, the oldest is evicted first) and use the id it answers"
+    )]
+    UnknownRig(String),
     /// 401 `unauthorized`, with `WWW-Authenticate: Bearer`.
     #[error("missing or wrong bearer token; send `Authorization: Bearer <key>`")]
     Unauthorized,
@@ -151,6 +168,9 @@ impl ApiError {
                 (StatusCode::BAD_REQUEST, "unknown_speaker")
             }
             Self::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
+            Self::InvalidRig(_) => (StatusCode::BAD_REQUEST, "invalid_rig"),
+            Self::NotHumanoid(_) => (StatusCode::UNPROCESSABLE_ENTITY, "not_humanoid"),
+            Self::UnknownRig(_) => (StatusCode::NOT_FOUND, "unknown_rig"),
             Self::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
             Self::NotFound(_) => (StatusCode::NOT_FOUND, "not_found"),
             Self::NotAcceptable(_) => (StatusCode::NOT_ACCEPTABLE, "not_acceptable"),

@@ -13,6 +13,7 @@ pub mod error;
 pub mod negotiate;
 pub mod pool;
 pub mod probe;
+pub mod rigs;
 pub mod routes;
 pub mod startup;
 pub mod state;

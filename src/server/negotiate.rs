@@ -145,6 +145,10 @@ pub const GENERATE_PARAMS: &[QueryParam] = &[
         name: "seed",
         kind: ParamKind::U64,
     },
+    QueryParam {
+        name: "rig",
+        kind: ParamKind::Text,
+    },
     GENERATE_FORMAT_PARAM,
 ];
 
@@ -249,20 +253,29 @@ pub fn format_value(param: &QueryParam, raw: &str) -> Result<Format, ApiError> {
     }
 }
 
+/// The query of `POST /v1/gestures`, parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerateQuery {
+    /// The engine's request.
+    pub request: GenerateRequest,
+    /// The explicit `format`, if any.
+    pub format: Option<Format>,
+    /// The `rig` id (a stored character, `POST /v1/rigs`), if any.
+    pub rig: Option<String>,
+}
+
 /// Parses the query of `POST /v1/gestures` into the engine's request (ranges checked by
-/// [`GenerateRequest::validate`]) and the explicit format, if any.
+/// [`GenerateRequest::validate`]), the explicit format and the rig, if any.
 ///
 /// # Errors
 /// [`ApiError::InvalidParameter`] naming the first bad parameter and its range.
-pub fn generate_request(
-    query: Option<&str>,
-    max_audio_s: f64,
-) -> Result<(GenerateRequest, Option<Format>), ApiError> {
+pub fn generate_request(query: Option<&str>, max_audio_s: f64) -> Result<GenerateQuery, ApiError> {
     let mut request = GenerateRequest {
         max_audio_s,
         ..GenerateRequest::default()
     };
     let mut format = None;
+    let mut rig = None;
     for (param, raw) in query_pairs(query, GENERATE_PARAMS)? {
         match param.name {
             "peak_prominence" => request.peak_prominence = number(&param, &raw)?,
@@ -288,6 +301,8 @@ pub fn generate_request(
                 request.seed = Some(raw.parse::<u64>().map_err(|_| invalid(&param, &raw))?);
             }
             "format" => format = Some(format_value(&param, &raw)?),
+            "rig" if raw.is_empty() => return Err(invalid(&param, &raw)),
+            "rig" => rig = Some(raw),
             name => {
                 if let Some(i) = SCALE_NAMES.iter().position(|s| *s == name) {
                     request.scale[i] = number(&param, &raw)?;
@@ -296,7 +311,11 @@ pub fn generate_request(
         }
     }
     request.validate()?;
-    Ok((request, format))
+    Ok(GenerateQuery {
+        request,
+        format,
+        rig,
+    })
 }
 
 /// The format to answer in: the query's `format` when given, else the best of `offers` that
@@ -541,15 +560,21 @@ mod tests {
 
     #[test]
     fn a_full_query_fills_every_setting() {
-        let (request, format) = generate_request(
+        let GenerateQuery {
+            request,
+            format,
+            rig,
+        } = generate_request(
             Some(
                 "peak_prominence=2&peak_min_distance_s=0.5&match_mode=distance&speaker=a%20b\
-                 &scale_velocity=2&scale_hand_opening=0&no_repeat=true&fps=60&seed=7&format=bvh",
+                 &scale_velocity=2&scale_hand_opening=0&no_repeat=true&fps=60&seed=7&format=bvh\
+                 &rig=sha256:ab",
             ),
             100.0,
         )
         .unwrap();
         assert_eq!(format, Some(Format::Bvh));
+        assert_eq!(rig.as_deref(), Some("sha256:ab"));
         assert_eq!(request.peak_prominence, 2.0);
         assert_eq!(request.peak_min_distance_s, 0.5);
         assert_eq!(request.match_mode, MatchMode::Distance);

@@ -11,6 +11,7 @@ use tokio::sync::watch;
 use super::configuration::Settings;
 use super::error::ApiError;
 use super::pool::WorkerPool;
+use super::rigs::RigStore;
 use super::telemetry;
 use crate::pipeline::GestureService;
 
@@ -23,6 +24,7 @@ pub struct AppState {
 struct Inner {
     settings: Settings,
     pool: Arc<WorkerPool>,
+    rigs: RigStore,
     service: OnceLock<Arc<dyn GestureService>>,
     draining: AtomicBool,
     shutdown: watch::Sender<bool>,
@@ -42,10 +44,12 @@ impl AppState {
     /// State for `settings`, with no engine yet (not ready).
     pub fn new(settings: Settings) -> Self {
         let pool = WorkerPool::new(settings.workers, settings.queue);
+        let rigs = RigStore::new(settings.max_rigs);
         Self {
             inner: Arc::new(Inner {
                 settings,
                 pool,
+                rigs,
                 service: OnceLock::new(),
                 draining: AtomicBool::new(false),
                 shutdown: watch::channel(false).0,
@@ -69,6 +73,11 @@ impl AppState {
     /// The worker pool.
     pub fn pool(&self) -> &Arc<WorkerPool> {
         &self.inner.pool
+    }
+
+    /// The characters clients uploaded.
+    pub fn rigs(&self) -> &RigStore {
+        &self.inner.rigs
     }
 
     /// Installs the loaded engine; the service becomes ready. Returns false if one was already

@@ -401,6 +401,31 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
     for (a, b) in written.joints().iter().zip(standard_rig.joints()).skip(1) {
         assert_eq!(a, b);
     }
+    assert_eq!(written.joint_count(), 52);
+    // Every rotation channel at zero is the T-pose: Y up, arms horizontal along ±X, facing +Z.
+    let zero = expressgesture::motion::retarget::bind_pose(written);
+    let mut fk = expressgesture::motion::fk::ForwardKinematics::new(written);
+    let p = fk.pose(written, &zero).to_vec();
+    let at = |name: &str| p[written.find(name).unwrap()];
+    for (side, sign) in [("Left", 1.0), ("Right", -1.0)] {
+        let (shoulder, hand) = (at(&format!("{side}Arm")), at(&format!("{side}Hand")));
+        let arm = hand - shoulder;
+        assert!(arm.x * sign > 50.0, "{side} arm {arm}");
+        assert!(
+            arm.y.abs() < 0.5 && arm.z.abs() < 0.5,
+            "{side} arm not along X: {arm}"
+        );
+        let toe = at(&format!("{side}ToeBase")) - at(&format!("{side}Foot"));
+        assert!(
+            toe.z > 5.0 && toe.x.abs() < 0.5,
+            "{side} foot not facing +Z: {toe}"
+        );
+    }
+    let trunk = at("Head") - at("Hips");
+    assert!(
+        trunk.y > 50.0 && trunk.x.abs() < 0.5 && trunk.z.abs() < 5.0,
+        "trunk {trunk}"
+    );
 
     let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
     let rig = expressgesture::motion::bvh::parse(&std::fs::read(&rig_path).unwrap()).unwrap();
@@ -421,6 +446,35 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
     let on_rig = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(on_rig.skeleton(), rig.skeleton());
     assert_eq!(on_rig.frames(), on_standard.frames());
+
+    // A GLB character: BVH on its skin's joints, names and hierarchy.
+    let glb = write_temp(&dir, "unity.glb", &crate::helpers::unity_apose_glb());
+    let out = dir.path().join("unity.bvh");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        glb.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let on_glb = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
+    let names: Vec<&str> = on_glb
+        .skeleton()
+        .joints()
+        .iter()
+        .filter(|j| !j.end_site)
+        .map(|j| j.name.as_str())
+        .collect();
+    assert_eq!(names.len(), 52);
+    assert_eq!(names[0], "unity:Hips");
+    assert!(names.contains(&"unity:LeftUpperArm") && names.contains(&"unity:RightToes"));
+    assert_eq!(on_glb.frames(), on_standard.frames());
 }
 
 #[test]

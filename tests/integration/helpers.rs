@@ -214,3 +214,66 @@ pub async fn error_code(response: reqwest::Response) -> (StatusCode, String) {
     );
     (status, code)
 }
+
+/// A character the role code was not tuned on, as a GLB: the standard rig renamed to Unity
+/// Humanoid bone names (`Chest`, `UpperChest`, `LeftUpperArm`, `LeftLowerArm`, `LeftUpperLeg`,
+/// `LeftToes` …) with a `mixamorig:`-style namespace (`unity:`), its arms lowered 45° into an
+/// A-pose, scaled to 90 %, written by `motion::glb` (metres, the rest pose as bind pose).
+pub fn unity_apose_glb() -> Vec<u8> {
+    use expressgesture::motion::{BodySpace, Motion, Skeleton, Unit, UpAxis, retarget, rig};
+    use glam::{DQuat, DVec3};
+    let standard = rig::standard_rig();
+    let rename = |name: &str| {
+        let unity = [
+            ("Spine1", "Chest"),
+            ("Spine2", "UpperChest"),
+            ("LeftArm", "LeftUpperArm"),
+            ("RightArm", "RightUpperArm"),
+            ("LeftForeArm", "LeftLowerArm"),
+            ("RightForeArm", "RightLowerArm"),
+            ("LeftUpLeg", "LeftUpperLeg"),
+            ("RightUpLeg", "RightUpperLeg"),
+            ("LeftLeg", "LeftLowerLeg"),
+            ("RightLeg", "RightLowerLeg"),
+            ("LeftToeBase", "LeftToes"),
+            ("RightToeBase", "RightToes"),
+        ];
+        let base = unity
+            .iter()
+            .find(|(from, _)| *from == name)
+            .map_or(name, |(_, to)| to);
+        format!("unity:{base}")
+    };
+    let arms = [
+        (standard.find("LeftArm").unwrap(), -45f64),
+        (standard.find("RightArm").unwrap(), 45f64),
+    ];
+    let joints = standard
+        .joints()
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let mut j = j.clone();
+            if !j.end_site {
+                j.name = rename(&j.name);
+            }
+            let mut offset = DVec3::from_array(j.offset) * 0.9;
+            for (arm, deg) in arms {
+                if standard.is_descendant(i, arm) {
+                    offset = DQuat::from_rotation_z(deg.to_radians()) * offset;
+                }
+            }
+            j.offset = offset.to_array();
+            j
+        })
+        .collect();
+    let skeleton = Skeleton::new(joints).unwrap();
+    let pose = retarget::bind_pose(&skeleton);
+    let motion = Motion::new(skeleton, 1.0 / 30.0, pose).unwrap();
+    let space = BodySpace {
+        unit: Unit::Cm,
+        unit_detected: false,
+        up: UpAxis::Y,
+    };
+    expressgesture::motion::glb::write(&motion, &space, &serde_json::json!({})).unwrap()
+}

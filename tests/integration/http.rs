@@ -15,6 +15,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use expressgesture::audio::{self, DecodeLimits};
+use expressgesture::motion::character::Character;
 use expressgesture::motion::{BodySpace, Unit, UpAxis};
 use expressgesture::pipeline::{
     AnimationFormat, GenerateRequest, Generated, GestureService, PipelineError,
@@ -264,6 +265,30 @@ impl GestureService for TestEngine {
         self.work(audio, request, animation)
     }
 
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError> {
+        let generated = self.generate(audio, request, None)?;
+        // The engine's output skeleton is the standard rig: its T-pose for every frame.
+        let fps = generated.schedule.fps;
+        let frames = (generated.schedule.audio.duration_s * fps).ceil() as usize + 1;
+        let pose = expressgesture::motion::rig::t_pose(1.0 / fps);
+        let values = pose.frame(0).repeat(frames);
+        let motion =
+            expressgesture::motion::Motion::new(pose.skeleton().clone(), 1.0 / fps, values)
+                .map_err(PipelineError::internal("test motion"))?;
+        let bvh = character
+            .write_bvh(&motion)
+            .map_err(PipelineError::internal("retargeting"))?;
+        Ok(Generated {
+            animation: Some(bvh.into_bytes()),
+            ..generated
+        })
+    }
+
     fn database_json(&self) -> Value {
         serde_json::json!({"gestures": GESTURES, "fps": FPS, "speakers": [SPEAKER]})
     }
@@ -289,7 +314,7 @@ impl GestureService for TestEngine {
 
 /// The service the end-to-end tests run against. To run them on the real engine, return it here
 /// (e.g. `Arc::new(Engine::load(db, model)?)`).
-fn engine() -> Arc<dyn GestureService> {
+pub(crate) fn engine() -> Arc<dyn GestureService> {
     TestEngine::new(Behaviour::Real)
 }
 
@@ -298,7 +323,7 @@ fn engine() -> Arc<dyn GestureService> {
 
 /// Mono 16-bit PCM WAV of `seconds` of a voiced, pitch-modulated harmonic signal: f0 moves
 /// 110–170 Hz with a 2.5 s period, so the pitch contour has a peak every 2.5 s.
-fn speech_like(seconds: f64, rate: u32, channels: u16) -> Vec<u8> {
+pub(crate) fn speech_like(seconds: f64, rate: u32, channels: u16) -> Vec<u8> {
     let n = (seconds * f64::from(rate)) as usize;
     let mut phase = 0.0f64;
     let mut samples = Vec::with_capacity(n);

@@ -11,6 +11,7 @@ mod gemaps_opensmile;
 mod gemaps_shared;
 mod http;
 mod http_engine;
+mod http_rigs;
 mod motion_bvh;
 mod motion_retarget;
 mod pipeline;

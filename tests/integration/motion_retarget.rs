@@ -2,6 +2,7 @@
 //! gestures: the hand-to-hand and hand-to-head distance curves, in arm lengths, correlate with
 //! the standard rig's. Fixtures and their sources: `tests/fixtures/README-motion.md`.
 
+use expressgesture::motion::character::Character;
 use expressgesture::motion::fk::ForwardKinematics;
 use expressgesture::motion::retarget::{Retarget, RetargetError, bind_pose, reference_pose};
 use expressgesture::motion::rig::standard_rig;
@@ -136,6 +137,19 @@ fn gestures_survive_retargeting_onto_every_convention() {
             assert!(r >= 0.9, "{name}, curve {k}: r = {r}");
         }
     }
+    // A convention the role code was not tuned on, read from a GLB: Unity Humanoid names in a
+    // namespace, A-pose bind, 90 % scale.
+    let character = Character::read(&crate::helpers::unity_apose_glb()).unwrap();
+    let target = character.skeleton();
+    let (_, out) = bandai_onto(target, &bind_pose(target));
+    assert_leans_like(&source_lean, &out, &bind_pose(target), "unity_apose.glb");
+    let written = bvh::parse_str(&bvh::write_as_read(&out)).unwrap();
+    assert_eq!(written.skeleton(), target);
+    for (k, (a, b)) in gesture_curves(&out).iter().zip(&reference).enumerate() {
+        let r = correlation(a, b);
+        println!("unity_apose.glb, curve {k}: r = {r:.4}");
+        assert!(r >= 0.9, "unity_apose.glb, curve {k}: r = {r}");
+    }
 }
 
 #[test]
@@ -242,7 +256,6 @@ fn an_engine_on_a_bandai_database_writes_on_the_standard_rig() {
             hand,
         },
         speaker: None,
-        label: None,
     })
     .collect();
     let settings = BuildSettings {

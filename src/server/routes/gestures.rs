@@ -36,13 +36,33 @@ async fn generate_inner(state: AppState, request: Request) -> Result<Response, A
         .get::<Arrival>()
         .map_or_else(std::time::Instant::now, |a| a.0);
     let settings = state.settings();
-    let (engine_request, explicit) =
-        negotiate::generate_request(request.uri().query(), settings.max_audio_s)?;
-    let format = negotiate::negotiate(
-        explicit,
-        request.headers(),
-        &[Format::Json, Format::Bvh, Format::Glb],
-    )?;
+    let query = negotiate::generate_request(request.uri().query(), settings.max_audio_s)?;
+    let engine_request = query.request;
+    // On a stored character the animation is BVH on its skeleton (the GLB is the standard
+    // rig's).
+    let character = match &query.rig {
+        Some(id) => Some(
+            state
+                .rigs()
+                .get(id)
+                .ok_or_else(|| ApiError::UnknownRig(id.clone()))?,
+        ),
+        None => None,
+    };
+    if character.is_some() && query.format == Some(Format::Glb) {
+        return Err(ApiError::InvalidParameter {
+            name: "rig".into(),
+            message: "rig writes the animation as BVH on the character; ask format=bvh (or json \
+                      for the Schedule), or leave rig out for GLB on the standard rig"
+                .into(),
+        });
+    }
+    let offers: &[Format] = if character.is_some() {
+        &[Format::Json, Format::Bvh]
+    } else {
+        &[Format::Json, Format::Bvh, Format::Glb]
+    };
+    let format = negotiate::negotiate(query.format, request.headers(), offers)?;
     let kind = negotiate::body_kind(request.headers())?;
     let limit = settings.max_body_bytes;
     if let Some(length) = content_length(request.headers())
@@ -61,7 +81,12 @@ async fn generate_inner(state: AppState, request: Request) -> Result<Response, A
         tracing::debug!(bytes = audio.len(), "audio received");
         let animation = format.animation();
         admission
-            .run(move || service.generate(&audio, &engine_request, animation))
+            .run(move || match (&character, animation) {
+                (Some(character), Some(_)) => {
+                    service.generate_on_character(&audio, &engine_request, character)
+                }
+                _ => service.generate(&audio, &engine_request, animation),
+            })
             .await?
             .map_err(ApiError::from)
     };

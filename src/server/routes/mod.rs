@@ -10,6 +10,7 @@ mod database;
 mod gestures;
 pub mod ops;
 mod page;
+mod rigs;
 
 /// One route of the API.
 #[derive(Debug, Clone)]
@@ -34,8 +35,14 @@ pub const ROUTES: &[RouteSpec] = &[
     RouteSpec {
         method: Method::POST,
         path: "/v1/gestures",
-        statuses: &[200, 400, 401, 406, 413, 415, 422, 500, 503, 504],
+        statuses: &[200, 400, 401, 404, 406, 413, 415, 422, 500, 503, 504],
         handler: || post(gestures::generate),
+    },
+    RouteSpec {
+        method: Method::POST,
+        path: "/v1/rigs",
+        statuses: &[201, 400, 401, 406, 413, 422, 500, 503, 504],
+        handler: || post(rigs::store),
     },
     RouteSpec {
         method: Method::GET,
