@@ -39,6 +39,16 @@ pub enum CharacterFormat {
     Gltf,
 }
 
+impl std::fmt::Display for CharacterFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Bvh => "BVH",
+            Self::Glb => "GLB",
+            Self::Gltf => "glTF",
+        })
+    }
+}
+
 /// Why bytes are not a usable character.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CharacterError {
@@ -46,7 +56,7 @@ pub enum CharacterError {
     #[error("not a readable BVH file (nor glTF): {0}")]
     Bvh(#[source] BvhError),
     /// The bytes are glTF that cannot be read, or hold no usable skeleton.
-    #[error("{format:?} file: {message}")]
+    #[error("{format} file: {message}")]
     Gltf {
         /// GLB or glTF JSON.
         format: CharacterFormat,
@@ -54,7 +64,7 @@ pub enum CharacterError {
         message: String,
     },
     /// The joints do not form a valid skeleton.
-    #[error("{format:?} file: the skeleton: {source}")]
+    #[error("{format} file: the skeleton: {source}")]
     Skeleton {
         /// Where it came from.
         format: CharacterFormat,

@@ -427,43 +427,33 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
         "trunk {trunk}"
     );
 
+    // `generate --rig RIG -o OUT.bvh`, read back.
+    let on = |rig: &Path, name: &str| {
+        let out = dir.path().join(name);
+        let output = run(&[
+            "generate",
+            example_wav().to_str().unwrap(),
+            "--rig",
+            rig.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap()
+    };
     let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
     let rig = expressgesture::motion::bvh::parse(&std::fs::read(&rig_path).unwrap()).unwrap();
-    let out = dir.path().join("cmu.bvh");
-    let output = run(&[
-        "generate",
-        example_wav().to_str().unwrap(),
-        "--rig",
-        rig_path.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let on_rig = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
+    let on_rig = on(&rig_path, "cmu.bvh");
     assert_eq!(on_rig.skeleton(), rig.skeleton());
     assert_eq!(on_rig.frames(), on_standard.frames());
 
     // A GLB character: BVH on its skin's joints, names and hierarchy.
     let glb = write_temp(&dir, "unity.glb", &crate::helpers::unity_apose_glb());
-    let out = dir.path().join("unity.bvh");
-    let output = run(&[
-        "generate",
-        example_wav().to_str().unwrap(),
-        "--rig",
-        glb.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let on_glb = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
+    let on_glb = on(&glb, "unity.bvh");
     let names: Vec<&str> = on_glb
         .skeleton()
         .joints()

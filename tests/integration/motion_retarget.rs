@@ -2,6 +2,7 @@
 //! gestures: the hand-to-hand and hand-to-head distance curves, in arm lengths, correlate with
 //! the standard rig's. Fixtures and their sources: `tests/fixtures/README-motion.md`.
 
+use expressgesture::model::pearson as correlation;
 use expressgesture::motion::character::Character;
 use expressgesture::motion::fk::ForwardKinematics;
 use expressgesture::motion::retarget::{Retarget, RetargetError, bind_pose, reference_pose};
@@ -83,22 +84,9 @@ fn gesture_curves(m: &Motion) -> [Vec<f64>; 3] {
     curves
 }
 
+/// Population standard deviation.
 fn sd(a: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let m = a.iter().sum::<f64>() / n;
-    (a.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt()
-}
-
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
+    expressgesture::stats::mean_std(a.iter().copied()).1
 }
 
 #[test]
