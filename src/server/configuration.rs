@@ -42,7 +42,7 @@ pub struct ServeArgs {
     /// Characters kept for `rig=ID` (`POST /v1/rigs`); the oldest is evicted beyond this.
     #[arg(long, env = "EXPRESSGESTURE_MAX_RIGS", default_value_t = 64)]
     pub max_rigs: usize,
-    /// Largest character file `POST /v1/rigs` takes, MiB.
+    /// Largest character file `POST /v1/rigs` takes, MiB (capped at --max-body-mib).
     #[arg(long, env = "EXPRESSGESTURE_MAX_RIG_MIB", default_value_t = 16)]
     pub max_rig_mib: u64,
     /// Longest audio accepted, seconds.
@@ -120,7 +120,7 @@ pub struct Settings {
     pub max_body_bytes: usize,
     /// Characters kept (≥ 1).
     pub max_rigs: usize,
-    /// Largest character file, bytes (≤ the body limit).
+    /// Largest character file, bytes (capped at the body limit).
     pub max_rig_bytes: usize,
     /// Longest audio accepted, seconds.
     pub max_audio_s: f64,
@@ -183,13 +183,10 @@ impl Settings {
                 format!("must be 1–65536, got {}", args.max_rigs),
             ));
         }
-        if !(1..=args.max_body_mib).contains(&args.max_rig_mib) {
+        if !(1..=4096).contains(&args.max_rig_mib) {
             return Err(err(
                 "--max-rig-mib",
-                format!(
-                    "must be 1–{} (the body limit, --max-body-mib), got {}",
-                    args.max_body_mib, args.max_rig_mib
-                ),
+                format!("must be 1–4096, got {}", args.max_rig_mib),
             ));
         }
         if !(args.max_audio_s.is_finite() && args.max_audio_s > 0.0) {
@@ -225,8 +222,9 @@ impl Settings {
             queue,
             max_body_bytes,
             max_rigs: args.max_rigs,
-            // Within the body limit, checked above, so it fits as that does.
-            max_rig_bytes: (args.max_rig_mib * 1024 * 1024) as usize,
+            // Capped at the body limit, which fits in a usize (checked above).
+            max_rig_bytes: usize::try_from(args.max_rig_mib * 1024 * 1024)
+                .map_or(max_body_bytes, |rig| rig.min(max_body_bytes)),
             max_audio_s: args.max_audio_s,
             deadline: Duration::from_secs_f64(args.deadline_s),
             api_key,
@@ -326,6 +324,28 @@ mod tests {
         assert_eq!(settings.max_body_bytes, 64 << 20);
         assert_eq!(settings.deadline, Duration::from_secs(60));
         assert_eq!(settings.cors, CorsOrigins::None);
+    }
+
+    #[test]
+    fn the_rig_store_is_bounded_and_its_file_limit_capped_at_the_body_limit() {
+        let settings = Settings::from_args(&ServeArgs::default()).unwrap();
+        assert_eq!((settings.max_rigs, settings.max_rig_bytes), (64, 16 << 20));
+        let small_bodies = ServeArgs {
+            max_body_mib: 1,
+            ..ServeArgs::default()
+        };
+        assert_eq!(
+            Settings::from_args(&small_bodies).unwrap().max_rig_bytes,
+            1 << 20
+        );
+        for (max_rigs, max_rig_mib, flag) in [(0, 16, "--max-rigs"), (64, 0, "--max-rig-mib")] {
+            let args = ServeArgs {
+                max_rigs,
+                max_rig_mib,
+                ..ServeArgs::default()
+            };
+            assert_eq!(Settings::from_args(&args).unwrap_err().flag, flag);
+        }
     }
 
     #[test]
