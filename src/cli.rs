@@ -293,6 +293,12 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
+    /// Write the animation on this character's skeleton instead of the standard rig: a BVH file
+    /// (its hierarchy, names, offsets and channel order are kept) or a GLB / glTF file (the
+    /// first skin's joints, names and hierarchy, as BVH with the bind pose as zero pose). BVH
+    /// output only.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
     /// The gesture database file, or @builtin for the one compiled in.
     #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
     db: Source,
@@ -303,8 +309,29 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
+/// The character of `--rig FILE`, read and checked before any other work.
+fn read_character(path: &Path) -> Result<motion::character::Character, Failure> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("--rig {}: cannot read the file", path.display()))
+        .map_err(Failure::Input)?;
+    motion::character::Character::read(&bytes)
+        .with_context(|| format!("--rig {}", path.display()))
+        .map_err(Failure::Input)
+}
+
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let request = args.tuning.request(args.input.max_audio_s)?;
+    let format = args
+        .output
+        .as_deref()
+        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
+    if args.rig.is_some() && format != AnimationFormat::Bvh {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--rig writes BVH only; give -o a .bvh name (GLB output is on the standard rig)"
+        )));
+    }
+    // The user's rig first: a skeleton that cannot be retargeted fails before any work.
+    let character = args.rig.as_deref().map(read_character).transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),
@@ -332,13 +359,16 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let format = args
-        .output
-        .as_deref()
-        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
-    let animation = engine
-        .render(&motion, &schedule, format)
-        .map_err(Failure::internal)?;
+    let animation = match &character {
+        // The user's skeleton as it is, channel order and all.
+        Some(character) => character
+            .write_bvh(&motion)
+            .map_err(Failure::internal)?
+            .into_bytes(),
+        None => engine
+            .render(&motion, &schedule, format)
+            .map_err(Failure::internal)?,
+    };
     // Both files are written before either is renamed into place: a failure leaves neither.
     let schedule_file = match &args.schedule {
         Some(path) => Some(Staged::new(path, &json_bytes(&schedule)?)?),

@@ -15,7 +15,9 @@ use crate::gemaps::{Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
-use crate::motion::{Motion, bvh};
+use crate::motion::character::Character;
+use crate::motion::retarget::{self, Retarget};
+use crate::motion::{BodySpace, JointMap, Motion, Unit, UpAxis, bvh, rig};
 use crate::params::Parameter;
 use crate::pitch::{PitchSettings, PitchTracker};
 use crate::schedule::{
@@ -231,6 +233,19 @@ pub trait GestureService: Send + Sync + 'static {
         animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError>;
 
+    /// As [`generate`](Self::generate) with a BVH answer, the animation written on
+    /// `character`'s skeleton (its hierarchy, names, offsets and channel order) instead of the
+    /// standard rig.
+    ///
+    /// # Errors
+    /// As [`generate`](Self::generate).
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError>;
+
     /// What `db inspect --json` prints for the serving database.
     fn database_json(&self) -> serde_json::Value;
 
@@ -290,6 +305,9 @@ pub struct Engine<D: AsRef<[u8]>> {
     extractor: Extractor,
     tracker: PitchTracker,
     animator: Animator,
+    /// From the database's skeleton onto the standard rig, planned at load; `None` when the
+    /// database is on the standard rig already.
+    onto_standard_rig: Option<Retarget>,
     /// The table's parameters on the rank grid, computed once.
     rank_index: RankIndex,
     /// Each stroke's wrists at its first and last frame, widened once.
@@ -391,6 +409,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
             message,
         };
         let animator = Animator::new(db.meta()).map_err(unanimatable)?;
+        let onto_standard_rig = plan_onto_standard_rig(db.meta())
+            .map_err(|e| unanimatable(format!("cannot retarget onto the standard rig: {e}")))?;
         // A table stored without motion (as the benchmarks build) can be searched, not animated.
         for id in 0..db.len() {
             let frames = db
@@ -431,6 +451,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
             animator,
+            onto_standard_rig,
             lanes: Lanes::new(LaneSizes::all_cores())
                 .map_err(|source| LoadError::Threads { source })?,
         })
@@ -510,6 +531,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             let seed = request.seed.unwrap_or(0);
             (self.animator).animate(&self.db, &table, &plan.strokes, duration_s, fps, seed)
         })?;
+        let motion = info_span!("retarget").in_scope(|| self.on_standard_rig(motion))?;
         let header = self.header(clip, fps, request);
         let analysed = analysed_windows(&timing.slots, &windows);
         let warnings = timing.slots.is_empty().then(Warning::no_pitch_peaks);
@@ -528,6 +550,36 @@ impl<D: AsRef<[u8]>> Engine<D> {
             schedule.map_err(PipelineError::internal("schedule"))?,
             motion,
         ))
+    }
+
+    /// The request's settings checked, the audio decoded, then [`run`](Self::run).
+    fn decode_and_run(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Settings first, so a bad parameter is reported before the audio is decoded.
+        request.validate()?;
+        let clip = crate::audio::decode(
+            audio,
+            &DecodeLimits {
+                max_duration_s: request.max_audio_s,
+            },
+        )?;
+        self.run(&clip, request)
+    }
+
+    /// A motion on the database's skeleton, carried onto the standard rig.
+    fn on_standard_rig(&self, motion: Motion) -> Result<Motion, PipelineError> {
+        match &self.onto_standard_rig {
+            Some(plan) => plan
+                .apply(&motion)
+                .map_err(PipelineError::internal("retargeting")),
+            None => Ok(motion),
+        }
     }
 
     /// The speaker's id in the database, when the request names one.
@@ -586,11 +638,54 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 .map(String::into_bytes)
                 .map_err(PipelineError::internal("BVH output")),
             AnimationFormat::Glb => {
-                crate::motion::glb::write(motion, &self.db.meta().space, schedule)
+                crate::motion::glb::write(motion, &self.output_space(), schedule)
                     .map_err(PipelineError::internal("GLB output"))
             }
         }
     }
+
+    /// The unit and up axis of the engine's output: the standard rig's (centimetres, Y up) when
+    /// the engine retargets onto it, else the database's own (it is on the standard rig).
+    fn output_space(&self) -> BodySpace {
+        match self.onto_standard_rig {
+            Some(_) => BodySpace {
+                unit: Unit::Cm,
+                unit_detected: false,
+                up: UpAxis::Y,
+            },
+            None => self.db.meta().space,
+        }
+    }
+}
+
+/// The retargeting from a database's skeleton onto the standard rig, its stored rest pose as
+/// the source's reference and its stored roles naming the joints; `None` for a database exactly
+/// on the standard rig: the same hierarchy, names, channels and offsets (the root's offset
+/// aside, which its position channels replace).
+fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>, String> {
+    let standard = rig::standard_rig();
+    let skeleton = &meta.skeleton;
+    let same = skeleton.same_topology(&standard)
+        && skeleton
+            .joints()
+            .iter()
+            .zip(standard.joints())
+            .all(|(a, b)| {
+                let positioned = a.channels.iter().filter(|c| !c.is_rotation()).count() == 3;
+                a.offset == b.offset || (a.parent.is_none() && positioned)
+            });
+    if same {
+        return Ok(None);
+    }
+    Retarget::plan(
+        skeleton,
+        &meta.rest_pose.values,
+        &JointMap::naming(&meta.roles, skeleton),
+        &standard,
+        &retarget::bind_pose(&standard),
+    )
+    .map(Some)
+    .map_err(|e| e.to_string())
 }
 
 /// Pitch peaks → slots, with the request's peak settings.
@@ -671,15 +766,7 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         if !Lanes::on_a_lane() {
             return self.lanes.run(|| self.generate(audio, request, animation));
         }
-        // Settings first, so a bad parameter is reported before the audio is decoded.
-        request.validate()?;
-        let clip = crate::audio::decode(
-            audio,
-            &DecodeLimits {
-                max_duration_s: request.max_audio_s,
-            },
-        )?;
-        let (schedule, motion) = self.run(&clip, request)?;
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
         let animation = match animation {
             Some(format) => Some(self.render(&motion, &schedule, format)?),
             None => None,
@@ -698,6 +785,27 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         .unwrap_or_default()
     }
 
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError> {
+        if !Lanes::on_a_lane() {
+            return self
+                .lanes
+                .run(|| self.generate_on_character(audio, request, character));
+        }
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
+        let animation = character
+            .write_bvh(&motion)
+            .map_err(PipelineError::internal("retargeting onto the character"))?;
+        Ok(Generated {
+            schedule,
+            animation: Some(animation.into_bytes()),
+        })
+    }
+
     fn gesture_json(&self, id: u32) -> Option<serde_json::Value> {
         let entry = self.db.gesture(id as usize).ok()?;
         serde_json::to_value(entry).ok()
@@ -705,7 +813,8 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        self.lanes.run(|| bvh::write(&motion).ok())
+        self.lanes
+            .run(|| bvh::write(&self.on_standard_rig(motion).ok()?).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {
@@ -718,5 +827,28 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
             "standardize": self.model.standardize,
             "training": self.model.training,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_database_on_the_standard_rig_skips_retargeting_and_any_other_is_carried_onto_it() {
+        let db = crate::db::open_source(&Source::BuiltIn).unwrap();
+        let standard = rig::standard_rig();
+        // The built-in database, whichever skeleton it is on, ends on the standard rig.
+        match plan_onto_standard_rig(db.meta()).unwrap() {
+            Some(plan) => assert_eq!(plan.target(), &standard),
+            None => assert!(db.meta().skeleton.same_topology(&standard)),
+        }
+        // The same metadata on the standard rig itself (its root offset moved, which the
+        // root's position channels carry) needs no plan.
+        let mut meta = db.meta().clone();
+        let mut joints = standard.joints().to_vec();
+        joints[0].offset = [0.0, 0.0, 0.0];
+        meta.skeleton = crate::motion::Skeleton::new(joints).unwrap();
+        assert!(plan_onto_standard_rig(&meta).unwrap().is_none());
     }
 }

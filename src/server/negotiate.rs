@@ -4,7 +4,7 @@
 //! The query is parsed by hand rather than with serde so that every bad value becomes a 400
 //! `invalid_parameter` naming the parameter and its allowed range, and unknown or repeated
 //! parameters are refused instead of silently ignored. The names, ranges and defaults are those
-//! of [`tuning`] ([`GENERATE_PARAMS`] adds `format`), which the OpenAPI drift test also reads.
+//! of [`tuning`] ([`GENERATE_PARAMS`] adds `rig` and `format`), which the OpenAPI drift test also reads.
 
 use axum::http::{HeaderMap, header};
 
@@ -56,12 +56,21 @@ impl Format {
 /// One query parameter: a tuning parameter of [`tuning`], or `format`.
 pub type QueryParam = tuning::Param;
 
-/// Every query parameter of `POST /v1/gestures`: the [`tuning`] table and `format`.
+/// Every query parameter of `POST /v1/gestures`: the [`tuning`] table, `rig` and `format`.
 pub static GENERATE_PARAMS: LazyLock<Vec<QueryParam>> = LazyLock::new(|| {
     let mut params = tuning::ALL.to_vec();
+    params.push(RIG_PARAM);
     params.push(GENERATE_FORMAT_PARAM);
     params
 });
+
+/// `rig=ID`: a character stored by `POST /v1/rigs`. Not a tuning parameter (it chooses the
+/// skeleton the animation is written on, not how gestures are made), so it lives here.
+pub const RIG_PARAM: QueryParam = QueryParam {
+    name: "rig",
+    kind: Kind::Text,
+    doc: "Id of a stored character (`POST /v1/rigs`): the animation is written on its skeleton",
+};
 
 /// `format=json|bvh`, on the database's stroke route.
 pub const FORMAT_PARAM: QueryParam = QueryParam {
@@ -161,20 +170,29 @@ pub fn format_value(param: &QueryParam, raw: &str) -> Result<Format, ApiError> {
     }
 }
 
+/// The query of `POST /v1/gestures`, parsed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenerateQuery {
+    /// The engine's request.
+    pub request: GenerateRequest,
+    /// The explicit `format`, if any.
+    pub format: Option<Format>,
+    /// The `rig` id (a stored character, `POST /v1/rigs`), if any.
+    pub rig: Option<String>,
+}
+
 /// Parses the query of `POST /v1/gestures` into the engine's request (ranges checked by
-/// [`GenerateRequest::validate`]) and the explicit format, if any.
+/// [`GenerateRequest::validate`]), the explicit format and the rig, if any.
 ///
 /// # Errors
 /// [`ApiError::InvalidParameter`] naming the first bad parameter and its range.
-pub fn generate_request(
-    query: Option<&str>,
-    max_audio_s: f64,
-) -> Result<(GenerateRequest, Option<Format>), ApiError> {
+pub fn generate_request(query: Option<&str>, max_audio_s: f64) -> Result<GenerateQuery, ApiError> {
     let mut request = GenerateRequest {
         max_audio_s,
         ..GenerateRequest::default()
     };
     let mut format = None;
+    let mut rig = None;
     for (param, raw) in query_pairs(query, &GENERATE_PARAMS)? {
         if param.name == "format" {
             format = Some(format_value(&param, &raw)?);
@@ -191,6 +209,7 @@ pub fn generate_request(
             ("speaker", Value::Text(name)) => request.speaker = Some(name),
             ("no_repeat", Value::Bool(b)) => request.no_repeat = b,
             ("seed", Value::U64(seed)) => request.seed = Some(seed),
+            ("rig", Value::Text(id)) => rig = Some(id),
             (name, Value::Number(v)) => {
                 let i = (SCALE_NAMES.iter().position(|s| *s == name))
                     .ok_or_else(|| invalid(&param, &raw))?;
@@ -200,7 +219,11 @@ pub fn generate_request(
         }
     }
     request.validate()?;
-    Ok((request, format))
+    Ok(GenerateQuery {
+        request,
+        format,
+        rig,
+    })
 }
 
 /// The format to answer in: the query's `format` when given, else the best of `offers` that
@@ -446,15 +469,21 @@ mod tests {
 
     #[test]
     fn a_full_query_fills_every_setting() {
-        let (request, format) = generate_request(
+        let GenerateQuery {
+            request,
+            format,
+            rig,
+        } = generate_request(
             Some(
                 "peak_prominence=2&peak_min_distance_s=0.5&match_mode=distance&speaker=a%20b\
-                 &scale_velocity=2&scale_hand_opening=0&no_repeat=true&fps=60&seed=7&format=bvh",
+                 &scale_velocity=2&scale_hand_opening=0&no_repeat=true&fps=60&seed=7&format=bvh\
+                 &rig=sha256:ab",
             ),
             100.0,
         )
         .unwrap();
         assert_eq!(format, Some(Format::Bvh));
+        assert_eq!(rig.as_deref(), Some("sha256:ab"));
         assert_eq!(request.peak_prominence, 2.0);
         assert_eq!(request.peak_min_distance_s, 0.5);
         assert_eq!(request.match_mode, MatchMode::Distance);
