@@ -48,6 +48,10 @@ enum Command {
     Features(FeaturesArgs),
     /// Strokes found automatically in a BVH or a wrist-position CSV, as CSV `start_s,end_s,hand`.
     Segment(SegmentArgs),
+    /// A contact sheet (PNG) of an animation: the body at each stroke's middle, front and side,
+    /// over a wrist-speed timeline with the Schedule's phases and labels; optionally its motion
+    /// statistics as JSON.
+    Preview(PreviewArgs),
     /// The gesture database: build one from motion capture, inspect it, verify it.
     #[command(subcommand)]
     Db(DbCommand),
@@ -359,6 +363,29 @@ struct SegmentArgs {
 }
 
 #[derive(Debug, Args)]
+struct PreviewArgs {
+    /// The animation: a BVH (as `generate` writes it, or any BVH whose joints the defaults name).
+    animation: PathBuf,
+    /// The Schedule JSON `generate --schedule` wrote with it: its phases and labels are drawn and
+    /// counted. Without it, the strokes are the ones `segment` finds.
+    #[arg(long, value_name = "S.json")]
+    schedule: Option<PathBuf>,
+    /// Write the PNG here (atomically).
+    #[arg(short, long, value_name = "SHEET.png")]
+    output: PathBuf,
+    /// Also write the motion statistics (hands above head / shoulder, wrist speed, the strokes'
+    /// hands, pace, variety, overlaps, |predicted − matched|) as JSON here.
+    #[arg(long, value_name = "STATS.json")]
+    stats: Option<PathBuf>,
+    /// Width of the sheet in pixels (320–8000).
+    #[arg(long, default_value_t = 1600)]
+    width: u32,
+    /// Height of the sheet in pixels (320–8000).
+    #[arg(long, default_value_t = 1000)]
+    height: u32,
+}
+
+#[derive(Debug, Args)]
 struct FeaturesArgs {
     #[command(flatten)]
     input: AudioInput,
@@ -495,6 +522,7 @@ fn run(command: Command) -> Result<(), Failure> {
         Command::Pitch(args) => pitch(&args),
         Command::Timing(args) => timing(&args),
         Command::Segment(args) => segment(&args),
+        Command::Preview(args) => preview(&args),
         Command::Db(DbCommand::Build(args)) => db_build(&args),
         Command::Db(DbCommand::Inspect(args)) => db_inspect(&args),
         Command::Db(DbCommand::Verify(args)) => db_verify(&args),
@@ -577,6 +605,41 @@ fn segment(args: &SegmentArgs) -> Result<(), Failure> {
         args.output.as_deref(),
         segment::write_strokes_csv(&strokes).as_bytes(),
     )
+}
+
+/// `preview`: the sheet (and the statistics), both staged before either is renamed into place.
+fn preview(args: &PreviewArgs) -> Result<(), Failure> {
+    use crate::preview::{Animation, MotionStats, ScheduleView, SheetSize, Strokes};
+    let size = SheetSize::new(args.width, args.height).map_err(Failure::input)?;
+    let read = |path: &Path| {
+        std::fs::read(path)
+            .with_context(|| format!("cannot read {}", path.display()))
+            .map_err(Failure::Input)
+    };
+    let in_file = |path: &Path| {
+        let path = path.display().to_string();
+        move |e: crate::preview::PreviewError| Failure::Input(anyhow::Error::new(e).context(path))
+    };
+    let animation =
+        Animation::from_bvh(&read(&args.animation)?).map_err(in_file(&args.animation))?;
+    let strokes = match &args.schedule {
+        Some(path) => {
+            let view = ScheduleView::from_json(&read(path)?).map_err(in_file(path))?;
+            Strokes::from_schedule(view, &animation).map_err(in_file(path))?
+        }
+        None => Strokes::detected(&animation),
+    };
+    let png = crate::preview::draw_png(&animation, &strokes, size).map_err(Failure::internal)?;
+    let sheet = Staged::new(&args.output, &png)?;
+    let stats = match &args.stats {
+        Some(path) => Some(Staged::new(
+            path,
+            &json_bytes(&MotionStats::measure(&animation, &strokes))?,
+        )?),
+        None => None,
+    };
+    sheet.commit()?;
+    stats.map_or(Ok(()), Staged::commit)
 }
 
 /// The wrists of a BVH (sniffed by its `HIERARCHY` keyword) through forward kinematics in the

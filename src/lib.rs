@@ -67,6 +67,9 @@ pub mod lanes;
 // The whole pipeline, shared by the command line and the server.
 pub mod pipeline;
 
+// Looking at output: a contact sheet (PNG) and motion statistics of an animation and its Schedule.
+pub mod preview;
+
 // Front end: the command line.
 pub mod cli;
 

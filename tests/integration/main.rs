@@ -14,6 +14,7 @@ mod http_engine;
 mod motion_bvh;
 mod pipeline;
 mod pitch_praat;
+mod preview;
 mod segment_uci;
 mod timing_peaks;
 mod unity_client;
