@@ -192,7 +192,7 @@ pub struct Strokes {
 
 impl Strokes {
     /// The Schedule's gestures, checked against the animation: same frame rate, every phase
-    /// inside the animation (one frame of slack for rounding).
+    /// inside the animation's frames (k / fps to (k + 1) / fps for frame k), one frame of slack.
     ///
     /// # Errors
     /// [`PreviewError::DoesNotFit`] naming the first mismatch.
@@ -204,7 +204,10 @@ impl Strokes {
                 view.fps
             )));
         }
-        let end_s = animation.duration_s() + 1.0 / fps;
+        // The BVH covers its frames' intervals, [0, frames / fps); phases may end at the audio's
+        // end inside the last one, and one frame more is allowed for rounding.
+        let covered_s = animation.frames() as f64 / fps;
+        let end_s = covered_s + 1.0 / fps;
         let mut marks = Vec::with_capacity(view.gestures.len());
         for (i, g) in view.gestures.iter().enumerate() {
             let phases = [
@@ -220,7 +223,7 @@ impl Strokes {
                          {fps} fps)",
                         span.start_s,
                         span.end_s,
-                        animation.duration_s(),
+                        covered_s,
                         animation.frames()
                     )));
                 }
