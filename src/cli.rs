@@ -354,9 +354,20 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
 
 #[derive(Debug, Args)]
 struct SegmentArgs {
-    /// A BVH file, or a CSV of wrist positions with the header `time,lx,ly,lz,rx,ry,rz` (time in
-    /// seconds at uniform steps; positions in any unit, pelvis-relative, Y up).
+    /// A BVH file, or a CSV of wrist positions whose header names `time` (or `timestamp`) and
+    /// `lx,ly,lz,rx,ry,rz` (or `lwx,lwy,lwz,rwx,rwy,rwz`); other columns are ignored. Positions
+    /// in any unit, body-relative, Y up. Irregular time steps are resampled to the median step.
     input: PathBuf,
+    /// What a wrist CSV's time column counts: `s`, `ms`, or `clock` (`[H]MMSSmmm` digits, as in
+    /// the UCI gesture-phase files). The strokes are written on the same clock in the same unit:
+    /// columns `start_s,end_s` (seconds, 3 decimals), `start_ms,end_ms` or
+    /// `start_clock,end_clock` (whole milliseconds). A BVH's clock is seconds from frame 0.
+    #[arg(long, default_value = "s", value_parser = clap::value_parser!(segment::TimeUnit))]
+    time_unit: segment::TimeUnit,
+    /// The longest step between two rows of a wrist CSV, in seconds, that resampling bridges; a
+    /// longer gap is refused.
+    #[arg(long, default_value_t = segment::WristCsvSettings::default().max_gap_s)]
+    max_gap_s: f64,
     /// Write the CSV here (atomically) instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -596,14 +607,30 @@ fn segment(args: &SegmentArgs) -> Result<(), Failure> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read {}", path.display()))
         .map_err(Failure::Input)?;
-    let track = wrist_track(&bytes)
+    let settings = segment::WristCsvSettings {
+        time_unit: args.time_unit,
+        max_gap_s: args.max_gap_s,
+    };
+    let recording = wrist_recording(&bytes, &settings)
         .with_context(|| format!("{}", path.display()))
         .map_err(Failure::Input)?;
-    let strokes = segment::auto_strokes(&track, &AutoStrokeSettings::default());
+    if let Some(r) = recording.resampled {
+        tracing::info!(
+            "{}: resampled {} rows (steps {:.1}–{:.1} ms) to {} frames at the median step of \
+             {:.3} ms",
+            path.display(),
+            r.rows,
+            r.min_step_s * 1000.0,
+            r.max_step_s * 1000.0,
+            r.frames,
+            r.step_s * 1000.0
+        );
+    }
+    let strokes = segment::auto_strokes(&recording.track, &AutoStrokeSettings::default());
     tracing::info!(path = %path.display(), strokes = strokes.len(), "segmented");
     write_output(
         args.output.as_deref(),
-        segment::write_strokes_csv(&strokes).as_bytes(),
+        segment::write_strokes_csv_on(&strokes, recording.time_unit, recording.start_s).as_bytes(),
     )
 }
 
@@ -643,21 +670,30 @@ fn preview(args: &PreviewArgs) -> Result<(), Failure> {
 }
 
 /// The wrists of a BVH (sniffed by its `HIERARCHY` keyword) through forward kinematics in the
-/// body frame, as `db build` computes them; otherwise a wrist-position CSV.
-fn wrist_track(bytes: &[u8]) -> anyhow::Result<segment::WristTrack> {
+/// body frame, as `db build` computes them, on the clock of its frame 0; otherwise a
+/// wrist-position CSV.
+fn wrist_recording(
+    bytes: &[u8],
+    settings: &segment::WristCsvSettings,
+) -> anyhow::Result<segment::WristRecording> {
     let head = String::from_utf8_lossy(&bytes[..bytes.len().min(64)]);
     if !head
         .trim_start_matches('\u{feff}')
         .trim_start()
         .starts_with("HIERARCHY")
     {
-        return segment::parse_wrist_csv(bytes)
+        return segment::parse_wrist_csv(bytes, settings)
             .context("not a BVH (no HIERARCHY at the start), so read as a wrist CSV");
     }
     let motion = motion::layout::to_output_layout(&motion::bvh::parse(bytes)?)?;
     let roles = motion::JointMap::default().resolve(motion.skeleton())?;
     let space = motion::BodySpace::resolve(&motion, None, None)?;
-    Ok(motion::wrist_track(&motion, &roles, &space))
+    Ok(segment::WristRecording {
+        track: motion::wrist_track(&motion, &roles, &space),
+        start_s: 0.0,
+        time_unit: segment::TimeUnit::Seconds,
+        resampled: None,
+    })
 }
 
 /// `features`: functionals (or LLDs) of the whole clip or of each requested segment, each

@@ -3,9 +3,10 @@
 //! Three ways in, one shape out. [`read_annotation_csv`] and [`read_eaf`] read what people
 //! annotated (annotation CSV, ELAN tier) into [`AnnotatedStroke`]s; [`auto_strokes`] finds strokes
 //! in a [`WristTrack`] from the wrists' speed and distance from rest (the method, its thresholds
-//! and its measured accuracy are in `docs/segmentation.md`); [`parse_wrist_csv`] reads the wrist-position CSV that
-//! `expressgesture segment` accepts. [`write_strokes_csv`] prints strokes as `start_s,end_s,hand`,
-//! which [`parse_annotation_csv`] reads back.
+//! and its measured accuracy are in `docs/segmentation.md`); [`parse_wrist_csv`] reads the
+//! wrist-position CSV that `expressgesture segment` accepts, resampling irregular time steps.
+//! [`write_strokes_csv`] prints strokes as `start_s,end_s,hand`, which [`parse_annotation_csv`]
+//! reads back; [`write_strokes_csv_on`] prints them on a wrist CSV's own clock and unit.
 
 mod annotation;
 mod auto;
@@ -16,7 +17,10 @@ pub use annotation::{
     parse_hand, read_annotation_csv, read_eaf,
 };
 pub use auto::{AutoStrokeSettings, SettingsError, auto_strokes};
-pub use wrist_csv::{WristCsvError, WristCsvErrorKind, parse_wrist_csv};
+pub use wrist_csv::{
+    Resampling, TimeUnit, WristCsvError, WristCsvErrorKind, WristCsvSettings, WristRecording,
+    parse_wrist_csv,
+};
 
 pub use crate::motion::{Hand, WristTrack};
 
@@ -32,13 +36,27 @@ pub struct StrokeInterval {
 }
 
 /// Strokes as CSV `start_s,end_s,hand` with a header row, one stroke per line, times in seconds
-/// with millisecond precision — the output of `expressgesture segment`.
+/// with millisecond precision — the output of `expressgesture segment` for a BVH.
 pub fn write_strokes_csv(strokes: &[StrokeInterval]) -> String {
+    write_strokes_csv_on(strokes, TimeUnit::Seconds, 0.0)
+}
+
+/// Strokes found on a track whose frame 0 is at `start_s` seconds of an input's clock, written
+/// on that clock in its `unit`: `start_s,end_s,hand` with millisecond precision for seconds,
+/// `start_ms,end_ms,hand` or `start_clock,end_clock,hand` in whole milliseconds otherwise.
+pub fn write_strokes_csv_on(strokes: &[StrokeInterval], unit: TimeUnit, start_s: f64) -> String {
     use std::fmt::Write as _;
-    let mut out = String::from("start_s,end_s,hand\n");
+    let name = unit.as_str();
+    let mut out = format!("start_{name},end_{name},hand\n");
+    let decimals = if unit == TimeUnit::Seconds { 3 } else { 0 };
     for s in strokes {
+        let [start, end] = [s.start_s, s.end_s].map(|t| unit.from_seconds(start_s + t));
         // Writing to a String cannot fail.
-        let _ = writeln!(out, "{:.3},{:.3},{}", s.start_s, s.end_s, s.hand.as_str());
+        let _ = writeln!(
+            out,
+            "{start:.decimals$},{end:.decimals$},{}",
+            s.hand.as_str()
+        );
     }
     out
 }

@@ -7,26 +7,30 @@
 //! (Madeo, Lima & Peres 2013; Wagner et al. 2014; CC BY 4.0) in `../shared/data/gesture_phase_uci`.
 //!
 //! Each `*_raw.csv` holds Kinect wrist, head and spine positions per frame with the expert phase
-//! label (Rest, Preparation, Stroke, Hold, Retraction). The test turns every recording into a
-//! [`WristTrack`] the way a caller would (wrists relative to the spine, Y up, resampled to 30 fps
-//! by timestamp, split where the recording pauses for over a second), runs [`auto_strokes`] with
-//! the default settings, and scores the strokes against the labelled Stroke runs: stroke-level
-//! F1 where a prediction matches a label one-to-one at IoU ≥ 0.5, greedy by best IoU, hands
-//! ignored. The numbers are printed per video; `docs/segmentation.md` records them.
+//! label (Rest, Preparation, Stroke, Hold, Retraction) and a timestamp written as clock digits
+//! `MMSSmmm`. The test turns every recording into a [`WristTrack`] the way a caller would (wrists
+//! relative to the spine, Y up) and lets [`parse_wrist_csv`] resample the rows' irregular steps
+//! on their own clock; runs [`auto_strokes`], and scores the strokes against the labelled Stroke
+//! runs: stroke-level F1 where a prediction matches a label one-to-one at IoU ≥ 0.5, greedy by
+//! best IoU, hands ignored. The numbers are printed per video and per person, with thresholds
+//! chosen on one person scored on the other; `expressgesture segment` also runs on the files as
+//! distributed. `docs/segmentation.md` §3 records the numbers.
 
 use std::path::{Path, PathBuf};
 
 use expressgesture::motion;
 use expressgesture::segment::{
-    AnnotationError, AutoStrokeSettings, Hand, StrokeInterval, WristCsvErrorKind, WristTrack,
-    auto_strokes, parse_wrist_csv, read_annotation_csv, read_eaf,
+    AnnotationError, AutoStrokeSettings, Hand, StrokeInterval, TimeUnit, WristCsvErrorKind,
+    WristCsvSettings, WristTrack, auto_strokes, parse_wrist_csv, read_annotation_csv, read_eaf,
 };
 
-const FPS: f64 = 30.0;
 const VIDEOS: [&str; 5] = ["a1", "a2", "a3", "b1", "b3"];
 
-/// Regression floors for the mean F1 (measured values in docs/segmentation.md). The project's
-/// target of 0.6 is not reached by either.
+/// The two people of the recordings and their videos.
+const PEOPLE: [(&str, &[&str]); 2] = [("A", &["a1", "a2", "a3"]), ("B", &["b1", "b3"])];
+
+/// Regression floors for the mean F1 over the five videos (measured values in
+/// docs/segmentation.md §3).
 const DEFAULT_FLOOR: f64 = 0.25;
 const UNSPLIT_FLOOR: f64 = 0.34;
 
@@ -34,98 +38,84 @@ fn data_dir() -> Option<PathBuf> {
     crate::helpers::shared("data/gesture_phase_uci").filter(|dir| dir.join("a1_raw.csv").is_file())
 }
 
-/// One stretch of a recording without a pause in its timestamps.
-struct Piece {
+/// One UCI recording as a caller of the wrist reader has it: the track the reader made from the
+/// rows' own clock, and the labelled Stroke runs in seconds on that track.
+struct Recording {
     track: WristTrack,
     labelled: Vec<(f64, f64)>,
 }
 
-struct Frame {
-    time_s: f64,
-    left: [f64; 3],
-    right: [f64; 3],
-    stroke: bool,
-}
+/// Column of the spine joint (`sx`) and of the left and right wrists (`lwx`, `rwx`) in a
+/// `*_raw.csv` row; 18 is the timestamp, 19 the phase.
+const SPINE: usize = 9;
+const LEFT_WRIST: usize = 12;
+const RIGHT_WRIST: usize = 15;
 
-fn read_raw(path: &Path) -> Vec<Frame> {
+/// Reads a `*_raw.csv` through [`parse_wrist_csv`]: wrists relative to the spine with Y up (the
+/// body frame a [`WristTrack`] is in; Kinect y grows downwards), times as written (a `clock`).
+fn read_raw(path: &Path) -> Recording {
     let text = std::fs::read_to_string(path).expect("readable UCI file");
-    let mut frames = Vec::new();
+    let mut csv = String::from("time,lx,ly,lz,rx,ry,rz\n");
+    let mut phases: Vec<(f64, bool)> = Vec::new();
     for line in text.lines().skip(1).filter(|l| !l.trim().is_empty()) {
         let cells: Vec<&str> = line.split(',').collect();
         assert_eq!(cells.len(), 20, "{}: {line}", path.display());
-        let v: Vec<f64> = cells[..19]
+        let v: Vec<f64> = cells[..18]
             .iter()
             .map(|c| c.trim().parse().expect("number"))
             .collect();
-        // Kinect y grows downwards; the body frame is Y up and relative to the spine joint.
-        let rel = |k: usize| [v[k] - v[9], -(v[k + 1] - v[10]), v[k + 2] - v[11]];
-        frames.push(Frame {
-            time_s: v[18] / 1000.0,
-            left: rel(12),
-            right: rel(15),
-            stroke: cells[19].trim() == "Stroke",
-        });
+        let rel = |k: usize| {
+            let s = SPINE;
+            format!(
+                "{},{},{}",
+                v[k] - v[s],
+                -(v[k + 1] - v[s + 1]),
+                v[k + 2] - v[s + 2]
+            )
+        };
+        let stamp = cells[18].trim();
+        csv.push_str(&format!(
+            "{stamp},{},{}\n",
+            rel(LEFT_WRIST),
+            rel(RIGHT_WRIST)
+        ));
+        let time_s = TimeUnit::Clock
+            .to_seconds(stamp.parse().expect("timestamp"))
+            .expect("clock digits");
+        phases.push((time_s, cells[19].trim() == "Stroke"));
     }
-    frames
+    let settings = WristCsvSettings {
+        time_unit: TimeUnit::Clock,
+        ..WristCsvSettings::default()
+    };
+    let recording = parse_wrist_csv(csv.as_bytes(), &settings).expect("the reader takes it");
+    let t0 = recording.start_s;
+    let mut labelled = Vec::new();
+    let mut run: Option<f64> = None;
+    for (k, &(time_s, stroke)) in phases.iter().enumerate() {
+        match (stroke, run) {
+            (true, None) => run = Some(time_s - t0),
+            (false, Some(s)) => {
+                labelled.push((s, phases[k - 1].0 - t0));
+                run = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = run {
+        labelled.push((s, phases[phases.len() - 1].0 - t0));
+    }
+    Recording {
+        track: recording.track,
+        labelled,
+    }
 }
 
-fn lerp(a: [f64; 3], b: [f64; 3], w: f64) -> [f64; 3] {
-    [0, 1, 2].map(|k| a[k] + (b[k] - a[k]) * w)
-}
-
-fn pieces(frames: &[Frame]) -> Vec<Piece> {
-    let mut out = Vec::new();
-    let mut start = 0;
-    for i in 1..=frames.len() {
-        if i < frames.len() && frames[i].time_s - frames[i - 1].time_s <= 1.0 {
-            continue;
-        }
-        let part = &frames[start..i];
-        start = i;
-        let t0 = part[0].time_s;
-        let span = part[part.len() - 1].time_s - t0;
-        let count = (span * FPS).floor() as usize + 1;
-        let (mut left, mut right) = (Vec::with_capacity(count), Vec::with_capacity(count));
-        let mut j = 0;
-        for k in 0..count {
-            let t = t0 + k as f64 / FPS;
-            while j + 2 < part.len() && part[j + 1].time_s < t {
-                j += 1;
-            }
-            let (a, b) = (&part[j], &part[(j + 1).min(part.len() - 1)]);
-            let w = if b.time_s > a.time_s {
-                ((t - a.time_s) / (b.time_s - a.time_s)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            left.push(lerp(a.left, b.left, w));
-            right.push(lerp(a.right, b.right, w));
-        }
-        let mut labelled = Vec::new();
-        let mut run: Option<f64> = None;
-        for (k, f) in part.iter().enumerate() {
-            match (f.stroke, run) {
-                (true, None) => run = Some(f.time_s - t0),
-                (false, Some(s)) => {
-                    labelled.push((s, part[k - 1].time_s - t0));
-                    run = None;
-                }
-                _ => {}
-            }
-        }
-        if let Some(s) = run {
-            labelled.push((s, span));
-        }
-        out.push(Piece {
-            track: WristTrack {
-                fps: FPS,
-                left,
-                right,
-            },
-            labelled,
-        });
-    }
-    out
+fn read_all(dir: &Path) -> Vec<(&'static str, Recording)> {
+    VIDEOS
+        .iter()
+        .map(|&video| (video, read_raw(&dir.join(format!("{video}_raw.csv")))))
+        .collect()
 }
 
 fn iou(a: (f64, f64), b: (f64, f64)) -> f64 {
@@ -167,27 +157,50 @@ fn f1(matched: usize, predicted: usize, labelled: usize) -> f64 {
     2.0 * precision * recall / (precision + recall)
 }
 
-/// Mean and per-video F1 of `settings` over the five recordings.
-fn score(dir: &Path, settings: &AutoStrokeSettings, name: &str) -> f64 {
-    let mut scores = Vec::new();
-    println!("{name}\nvideo  labelled  predicted  matched  F1");
-    for video in VIDEOS {
-        let frames = read_raw(&dir.join(format!("{video}_raw.csv")));
-        let (mut m, mut p, mut l) = (0, 0, 0);
-        for piece in pieces(&frames) {
-            let strokes = auto_strokes(&piece.track, settings);
-            for pair in strokes.windows(2) {
-                assert!(pair[0].end_s <= pair[1].start_s, "{video}: {pair:?}");
-            }
-            m += matches(&strokes, &piece.labelled);
-            p += strokes.len();
-            l += piece.labelled.len();
-        }
-        let score = f1(m, p, l);
-        println!("{video:5}  {l:8}  {p:9}  {m:7}  {score:.2}");
-        scores.push(score);
+/// Matched, predicted and labelled strokes of `settings` on one recording.
+fn counts(recording: &Recording, settings: &AutoStrokeSettings) -> (usize, usize, usize) {
+    let strokes = auto_strokes(&recording.track, settings);
+    for pair in strokes.windows(2) {
+        assert!(pair[0].end_s <= pair[1].start_s, "{pair:?}");
     }
-    let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+    (
+        matches(&strokes, &recording.labelled),
+        strokes.len(),
+        recording.labelled.len(),
+    )
+}
+
+/// The mean per-video F1 of `settings` over `videos`.
+fn mean_f1(
+    recordings: &[(&str, Recording)],
+    videos: &[&str],
+    settings: &AutoStrokeSettings,
+) -> f64 {
+    let scores: Vec<f64> = recordings
+        .iter()
+        .filter(|(video, _)| videos.contains(video))
+        .map(|(_, r)| {
+            let (m, p, l) = counts(r, settings);
+            f1(m, p, l)
+        })
+        .collect();
+    scores.iter().sum::<f64>() / scores.len() as f64
+}
+
+/// Prints the per-video and per-person F1 of `settings`; returns the mean over the videos.
+fn score(recordings: &[(&str, Recording)], settings: &AutoStrokeSettings, name: &str) -> f64 {
+    println!("{name}\nvideo  labelled  predicted  matched  F1");
+    for (video, recording) in recordings {
+        let (m, p, l) = counts(recording, settings);
+        println!("{video:5}  {l:8}  {p:9}  {m:7}  {:.2}", f1(m, p, l));
+    }
+    for (person, videos) in PEOPLE {
+        println!(
+            "person {person}: mean F1 {:.3}",
+            mean_f1(recordings, videos, settings)
+        );
+    }
+    let mean = mean_f1(recordings, &VIDEOS, settings);
     println!("mean F1 {mean:.3}\n");
     mean
 }
@@ -198,29 +211,104 @@ fn automatic_strokes_are_scored_against_expert_labels() {
         println!("skipped: ../shared/data not present");
         return;
     };
-    let mean = score(&dir, &AutoStrokeSettings::default(), "default settings");
+    let recordings = read_all(&dir);
+    let mean = score(
+        &recordings,
+        &AutoStrokeSettings::default(),
+        "default settings",
+    );
     assert!(
         mean >= DEFAULT_FLOOR,
         "mean stroke F1 {mean:.3} fell below {DEFAULT_FLOOR}"
     );
     // Annotators label a run of repeated beats as one stroke; without the split at 2 s (which
     // the gesture database needs) and with the annotators' minimum length the match is closer.
-    let unsplit = AutoStrokeSettings {
-        max_stroke_s: f64::INFINITY,
-        min_stroke_s: 0.5,
-        ..AutoStrokeSettings::default()
-    };
-    let mean = score(&dir, &unsplit, "max_stroke_s = inf, min_stroke_s = 0.5");
+    let mean = score(
+        &recordings,
+        &unsplit(),
+        "max_stroke_s = inf, min_stroke_s = 0.5",
+    );
     assert!(
         mean >= UNSPLIT_FLOOR,
         "mean stroke F1 {mean:.3} fell below {UNSPLIT_FLOOR}"
     );
     // Single movements cut the annotators' strokes into beats: reported, not a target.
     score(
-        &dir,
+        &recordings,
         &AutoStrokeSettings::single_movements(),
         "AutoStrokeSettings::single_movements()",
     );
+}
+
+fn unsplit() -> AutoStrokeSettings {
+    AutoStrokeSettings {
+        max_stroke_s: f64::INFINITY,
+        min_stroke_s: 0.5,
+        ..AutoStrokeSettings::default()
+    }
+}
+
+/// The thresholds the shipped ones were chosen among (docs/segmentation.md §2), coarsely.
+fn threshold_grid() -> Vec<AutoStrokeSettings> {
+    let mut grid = Vec::new();
+    for enter_speed in [0.25, 0.35, 0.45] {
+        for core_distance in [0.4, 0.55, 0.7] {
+            for min_stroke_s in [0.3, 0.5] {
+                for max_stroke_s in [2.0, f64::INFINITY] {
+                    grid.push(AutoStrokeSettings {
+                        enter_speed,
+                        core_distance,
+                        min_stroke_s,
+                        max_stroke_s,
+                        ..AutoStrokeSettings::default()
+                    });
+                }
+            }
+        }
+    }
+    grid
+}
+
+/// Leave one person out: thresholds chosen on one person (the best of the grid by mean F1 over
+/// their videos), scored on the other. Printed per person beside the in-person score.
+#[test]
+fn thresholds_chosen_on_one_person_are_scored_on_the_other() {
+    let Some(dir) = data_dir() else {
+        println!("skipped: ../shared/data not present");
+        return;
+    };
+    let recordings = read_all(&dir);
+    let grid = threshold_grid();
+    let best_on = |videos: &[&str]| -> (usize, f64) {
+        let scores: Vec<f64> = grid
+            .iter()
+            .map(|s| mean_f1(&recordings, videos, s))
+            .collect();
+        let mut best = 0;
+        for (i, &s) in scores.iter().enumerate() {
+            if s > scores[best] {
+                best = i;
+            }
+        }
+        (best, scores[best])
+    };
+    println!("built on  scored on  settings (enter, core, min, max)  F1 built-on  F1 held-out");
+    for (k, (person, videos)) in PEOPLE.iter().enumerate() {
+        let (other, other_videos) = PEOPLE[1 - k];
+        let (best, built_on) = best_on(other_videos);
+        let s = &grid[best];
+        let held_out = mean_f1(&recordings, videos, s);
+        let (_, own_best) = best_on(videos);
+        println!(
+            "{other:8}  {person:9}  {:.2}, {:.2}, {:.1}, {:4}            {built_on:.3}        \
+             {held_out:.3}   (best on {person} itself: {own_best:.3})",
+            s.enter_speed, s.core_distance, s.min_stroke_s, s.max_stroke_s
+        );
+        for (video, recording) in recordings.iter().filter(|(v, _)| videos.contains(v)) {
+            let (m, p, l) = counts(recording, s);
+            println!("    {video}: F1 {:.2}", f1(m, p, l));
+        }
+    }
 }
 
 #[test]
@@ -231,9 +319,8 @@ fn the_labels_are_read_as_the_dataset_documents_them() {
     };
     // SOURCE.md: a1 has 12 Stroke segments, b3 has 14.
     for (video, expected) in [("a1", 12), ("b3", 14)] {
-        let frames = read_raw(&dir.join(format!("{video}_raw.csv")));
-        let count: usize = pieces(&frames).iter().map(|p| p.labelled.len()).sum();
-        assert_eq!(count, expected, "{video}");
+        let recording = read_raw(&dir.join(format!("{video}_raw.csv")));
+        assert_eq!(recording.labelled.len(), expected, "{video}");
     }
 }
 
@@ -283,7 +370,9 @@ fn the_eaf_fixture_reads_its_stroke_tier() {
 #[test]
 fn the_wrist_fixture_has_its_two_strokes() {
     let bytes = std::fs::read(fixture("wrist_two_strokes.csv")).expect("fixture");
-    let track = parse_wrist_csv(&bytes).expect("valid fixture");
+    let track = parse_wrist_csv(&bytes, &WristCsvSettings::default())
+        .expect("valid fixture")
+        .track;
     assert!((track.fps - 30.0).abs() < 0.01, "{}", track.fps);
     let strokes = auto_strokes(&track, &AutoStrokeSettings::default());
     assert_eq!(strokes.len(), 2, "{strokes:?}");
@@ -297,12 +386,21 @@ fn the_wrist_fixture_has_its_two_strokes() {
 }
 
 #[test]
-fn a_wrist_csv_with_a_dropped_frame_is_refused_at_the_gap() {
+fn a_wrist_csv_with_a_dropped_frame_is_resampled_and_a_long_gap_refused() {
     let bytes = std::fs::read(fixture("wrist_dropped_frame.csv")).expect("fixture");
-    let e = parse_wrist_csv(&bytes).expect_err("gap");
+    let recording =
+        parse_wrist_csv(&bytes, &WristCsvSettings::default()).expect("one dropped frame");
+    let resampled = recording.resampled.expect("resampled");
+    assert_eq!((resampled.rows, resampled.frames), (58, 59));
+    assert!((recording.track.fps - 30.0).abs() < 0.01);
+    let strict = WristCsvSettings {
+        max_gap_s: 0.05,
+        ..WristCsvSettings::default()
+    };
+    let e = parse_wrist_csv(&bytes, &strict).expect_err("gap over 0.05 s");
     assert_eq!(e.line, 42);
     assert!(
-        matches!(e.kind, WristCsvErrorKind::NonUniformStep { .. }),
+        matches!(e.kind, WristCsvErrorKind::GapTooLong { .. }),
         "{e}"
     );
 }
@@ -320,9 +418,9 @@ fn segment_cli(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-fn parse_segment_output(csv: &str) -> Vec<(f64, f64, String)> {
+fn parse_segment_output(csv: &str, header: &str) -> Vec<(f64, f64, String)> {
     let mut lines = csv.lines();
-    assert_eq!(lines.next(), Some("start_s,end_s,hand"));
+    assert_eq!(lines.next(), Some(header));
     lines
         .map(|l| {
             let c: Vec<&str> = l.split(',').collect();
@@ -341,7 +439,7 @@ fn segment_prints_the_strokes_of_a_wrist_csv() {
     let path = fixture("wrist_two_strokes.csv");
     let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
     assert_eq!(code, 0, "{stderr}");
-    let strokes = parse_segment_output(&stdout);
+    let strokes = parse_segment_output(&stdout, "start_s,end_s,hand");
     assert_eq!(strokes.len(), 2, "{stdout}");
     for ((start, end, hand), truth) in strokes.iter().zip([(1.5, 1.9), (2.5, 2.9)]) {
         assert!(iou((*start, *end), truth) >= 0.5, "{stdout}");
@@ -367,7 +465,7 @@ fn segment_reads_a_bvh_through_forward_kinematics() {
     let path = fixture("arm_two_strokes.bvh");
     let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
     assert_eq!(code, 0, "{stderr}");
-    let strokes = parse_segment_output(&stdout);
+    let strokes = parse_segment_output(&stdout, "start_s,end_s,hand");
     assert_eq!(strokes.len(), 2, "{stdout}");
     for ((start, end, hand), truth) in strokes.iter().zip([(1.5, 2.0), (2.6, 3.1)]) {
         assert!(iou((*start, *end), truth) >= 0.5, "{stdout}");
@@ -381,17 +479,79 @@ fn segment_refuses_bad_input_with_exit_2_and_one_error_line() {
     let eaf = fixture("gestures.eaf");
     let missing = fixture("no_such_file.csv");
     for (path, says) in [
-        (&dropped, "line 42, column 1: time: expected uniform steps"),
+        (
+            &dropped,
+            "line 42, column 1: time: a gap of 0.067 s from 1.3 s to 1.3667 s",
+        ),
         (&eaf, "not a BVH"),
         (&missing, "cannot read"),
     ] {
-        let (code, stdout, stderr) = segment_cli(&[path.to_str().expect("utf-8 path")]);
+        let (code, stdout, stderr) =
+            segment_cli(&[path.to_str().expect("utf-8 path"), "--max-gap-s", "0.05"]);
         assert_eq!(code, 2, "{stderr}");
         assert!(stdout.is_empty());
         let last = stderr.lines().last().unwrap_or_default();
         assert!(
             last.starts_with("error: ") && last.contains(says),
             "{stderr}"
+        );
+    }
+}
+
+/// `segment` on the UCI files exactly as distributed (absolute Kinect positions, y down, the
+/// rows' own clock): it resamples them itself and answers on their clock.
+#[test]
+fn segment_reads_the_raw_uci_files_on_their_own_clock() {
+    let Some(dir) = data_dir() else {
+        println!("skipped: ../shared/data not present");
+        return;
+    };
+    println!("raw file  rows' clock  strokes  matched  F1");
+    for video in VIDEOS {
+        let path = dir.join(format!("{video}_raw.csv"));
+        let (code, stdout, stderr) = segment_cli(&[
+            path.to_str().expect("utf-8 path"),
+            "--time-unit",
+            "clock",
+            "-v",
+        ]);
+        assert_eq!(code, 0, "{video}: {stderr}");
+        assert!(stderr.contains("resampled"), "{video}: {stderr}");
+        let text = std::fs::read_to_string(&path).expect("readable");
+        let stamps: Vec<f64> = text
+            .lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').nth(18))
+            .map(|c| c.trim().parse().expect("timestamp"))
+            .collect();
+        let seconds = |clock: f64| TimeUnit::Clock.to_seconds(clock).expect("clock digits");
+        let (first, last) = (seconds(stamps[0]), seconds(stamps[stamps.len() - 1]));
+        let strokes: Vec<StrokeInterval> =
+            parse_segment_output(&stdout, "start_clock,end_clock,hand")
+                .into_iter()
+                .map(|(start, end, _)| StrokeInterval {
+                    start_s: seconds(start) - first,
+                    end_s: seconds(end) - first,
+                    hand: Hand::Both,
+                })
+                .collect();
+        assert!(!strokes.is_empty(), "{video}: {stdout}");
+        for s in &strokes {
+            assert!(
+                s.start_s >= 0.0 && first + s.end_s <= last,
+                "{video}: {s:?} outside {}–{}",
+                stamps[0],
+                stamps[stamps.len() - 1]
+            );
+        }
+        let labelled = read_raw(&path).labelled;
+        let m = matches(&strokes, &labelled);
+        println!(
+            "{video:8}  {}–{}  {:7}  {m:7}  {:.2}",
+            stamps[0],
+            stamps[stamps.len() - 1],
+            strokes.len(),
+            f1(m, strokes.len(), labelled.len())
         );
     }
 }
