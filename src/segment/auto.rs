@@ -67,6 +67,11 @@ pub struct AutoStrokeSettings {
     /// A hand counts as taking part when its path length is at least this fraction of the other
     /// hand's; both taking part makes the stroke `both`.
     pub both_hands_ratio: f64,
+    /// Each frame's rest position is found among the frames within this many seconds of it
+    /// (`f64::INFINITY`: one rest position for the whole recording). People at rest put their
+    /// hands in different places over a recording (lap, table, folded), so one position for a
+    /// long recording takes the later rests for holds.
+    pub rest_window_s: f64,
 }
 
 impl Default for AutoStrokeSettings {
@@ -85,6 +90,7 @@ impl Default for AutoStrokeSettings {
             max_stroke_s: 2.0,
             split_prominence: 0.1,
             both_hands_ratio: 0.5,
+            rest_window_s: 10.0,
         }
     }
 }
@@ -123,7 +129,7 @@ impl AutoStrokeSettings {
         let s = self;
         let non_negative = |x: f64| x.is_finite() && x >= 0.0;
         let fraction = |x: f64| x > 0.0 && x <= 1.0;
-        let checks: [(&'static str, bool, &'static str, f64); 13] = [
+        let checks: [(&'static str, bool, &'static str, f64); 14] = [
             (
                 "min_reference_speed",
                 non_negative(s.min_reference_speed),
@@ -202,6 +208,12 @@ impl AutoStrokeSettings {
                 "a ratio in (0, 1]",
                 s.both_hands_ratio,
             ),
+            (
+                "rest_window_s",
+                s.rest_window_s > 0.0,
+                "a value > 0 (infinity allowed)",
+                s.rest_window_s,
+            ),
         ];
         match checks.into_iter().find(|c| !c.1) {
             Some((name, _, expected, found)) => Err(SettingsError {
@@ -221,14 +233,13 @@ struct Wrist {
 }
 
 impl Wrist {
-    fn new(points: &[[f64; 3]], sigma_frames: f64, fps: f64) -> Self {
+    fn new(points: &[[f64; 3]], sigma_frames: f64, fps: f64, rest_window_s: f64) -> Self {
         let smooth = gaussian_smoothed(points, sigma_frames);
         // speed[i] is the step that arrives at frame i; frame 0 has none.
         let mut speed = Vec::with_capacity(smooth.len());
         speed.push(0.0);
         speed.extend(smooth.windows(2).map(|w| distance(w[0], w[1]) * fps));
-        let rest = rest_position(&smooth);
-        let rest_distance = smooth.iter().map(|&p| distance(p, rest)).collect();
+        let rest_distance = rest_distances(&smooth, rest_window_s * fps, fps);
         Self {
             speed,
             rest_distance,
@@ -253,8 +264,8 @@ pub fn auto_strokes(track: &WristTrack, settings: &AutoStrokeSettings) -> Vec<St
         return Vec::new();
     }
     let sigma = settings.smoothing_s * fps;
-    let left = Wrist::new(&track.left[..n], sigma, fps);
-    let right = Wrist::new(&track.right[..n], sigma, fps);
+    let left = Wrist::new(&track.left[..n], sigma, fps, settings.rest_window_s);
+    let right = Wrist::new(&track.right[..n], sigma, fps, settings.rest_window_s);
 
     let mut speed: Vec<f64> = left
         .speed
@@ -492,6 +503,39 @@ fn gaussian_smoothed(points: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
 }
 
 /// Where a wrist rests: the per-axis median over the frames in its lowest 10 % of height.
+/// Each frame's distance from its rest position: the [`rest_position`] of the frames within
+/// `window_frames` of it. Rest positions are found at anchors every half second (and at the last
+/// frame) and interpolated linearly between them; a window as long as the recording gives one
+/// rest position for all of it.
+fn rest_distances(smooth: &[[f64; 3]], window_frames: f64, fps: f64) -> Vec<f64> {
+    let n = smooth.len();
+    if !(window_frames < n as f64) {
+        let rest = rest_position(smooth);
+        return smooth.iter().map(|&p| distance(p, rest)).collect();
+    }
+    let w = window_frames.round().max(1.0) as usize;
+    let hop = ((0.5 * fps).round() as usize).max(1);
+    let mut anchors: Vec<usize> = (0..n).step_by(hop).collect();
+    if anchors.last() != Some(&(n - 1)) {
+        anchors.push(n - 1);
+    }
+    let rests: Vec<[f64; 3]> = anchors
+        .iter()
+        .map(|&c| rest_position(&smooth[c.saturating_sub(w)..(c + w + 1).min(n)]))
+        .collect();
+    let mut out = Vec::with_capacity(n);
+    for (k, pair) in anchors.windows(2).enumerate() {
+        let (a, b) = (pair[0], pair[1]);
+        for (i, &p) in smooth.iter().enumerate().take(b).skip(a) {
+            let t = (i - a) as f64 / (b - a) as f64;
+            let rest = [0, 1, 2].map(|c| rests[k][c] + (rests[k + 1][c] - rests[k][c]) * t);
+            out.push(distance(p, rest));
+        }
+    }
+    out.push(distance(smooth[n - 1], rests[rests.len() - 1]));
+    out
+}
+
 fn rest_position(points: &[[f64; 3]]) -> [f64; 3] {
     let heights: Vec<f64> = points.iter().map(|p| p[1]).collect();
     let low = quantile(&heights, 0.1);
@@ -596,6 +640,78 @@ mod tests {
             from = to;
         }
         out
+    }
+
+    /// Six gestures from a low rest, a slow move (too slow to be a movement) to a rest 0.6
+    /// higher, ten more gestures from there: (track, each gesture's stroke span in seconds, the
+    /// time the move to the higher rest ends).
+    fn track_with_a_moving_rest() -> (WristTrack, Vec<(f64, f64)>, f64) {
+        let low = [0.2, -0.6, 0.1];
+        let high = [0.2, 0.0, 0.1];
+        let mut moves = Vec::new();
+        let mut strokes = Vec::new();
+        let (mut t, mut moved_s) = (0.0, 0.0);
+        for cycle in 0..16 {
+            let rest = if cycle < 6 { low } else { high };
+            if cycle == 6 {
+                moves.push((3.0, high));
+                t += 3.0;
+                moved_s = t;
+            }
+            let out = [rest[0] + 0.05, rest[1] + 0.35, rest[2] + 0.25];
+            let side = [out[0] - 0.3, out[1], out[2]];
+            moves.extend([
+                (0.5, out),
+                (0.5, side),
+                (0.5, out),
+                (0.5, rest),
+                (3.0, rest),
+            ]);
+            strokes.push((t + 0.5, t + 1.5));
+            t += 5.0;
+        }
+        let right = path(low, &moves);
+        let left = vec![[-0.2, -0.6, 0.1]; right.len()];
+        let track = WristTrack {
+            fps: FPS,
+            left,
+            right,
+        };
+        (track, strokes, moved_s)
+    }
+
+    #[test]
+    fn a_rest_that_moves_over_the_recording_is_still_a_rest() {
+        let (track, truth, moved_s) = track_with_a_moving_rest();
+        // Which gestures come out as strokes trimmed to their span (±0.2 s).
+        let trimmed = |settings: &AutoStrokeSettings| -> Vec<bool> {
+            let strokes = auto_strokes(&track, settings);
+            truth
+                .iter()
+                .map(|&(a, b)| {
+                    strokes
+                        .iter()
+                        .any(|s| (s.start_s - a).abs() <= 0.2 && (s.end_s - b).abs() <= 0.2)
+                })
+                .collect()
+        };
+        // The rest found near each frame: every gesture before the move, and every one more than
+        // a window after it (within a window the old rest's frames are still the lowest).
+        let local = AutoStrokeSettings::default();
+        let found = trimmed(&local);
+        for (k, (&(start_s, _), &ok)) in truth.iter().zip(&found).enumerate() {
+            let settled = k < 6 || start_s >= moved_s + local.rest_window_s;
+            assert!(ok || !settled, "gesture {k} at {start_s} s: {found:?}");
+        }
+        assert!(found.iter().filter(|&&ok| ok).count() >= 13, "{found:?}");
+        // One rest for the whole recording (the lowest frames): the later rests look like holds,
+        // so their gestures keep preparation and retraction.
+        let one_rest = AutoStrokeSettings {
+            rest_window_s: f64::INFINITY,
+            ..AutoStrokeSettings::default()
+        };
+        let found = trimmed(&one_rest);
+        assert_eq!(found, [[true; 6].as_slice(), &[false; 10]].concat());
     }
 
     const REST: [f64; 3] = [0.2, -0.05, 0.1];

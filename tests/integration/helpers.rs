@@ -26,8 +26,12 @@ pub fn fixture(folder: &str, name: &str) -> PathBuf {
 
 /// A path under `../shared`, when that tree is present; tests that sweep it print `skipped: …`
 /// and pass without it.
+/// `EXPRESSGESTURE_SHARED_DIR` names another place for it (a worktree's `../shared` is not the
+/// repository's).
 pub fn shared(relative: &str) -> Option<PathBuf> {
-    let path = repo("../shared").join(relative);
+    let root = std::env::var_os("EXPRESSGESTURE_SHARED_DIR")
+        .map_or_else(|| repo("../shared"), PathBuf::from);
+    let path = root.join(relative);
     path.exists().then_some(path)
 }
 

@@ -29,10 +29,11 @@ const VIDEOS: [&str; 5] = ["a1", "a2", "a3", "b1", "b3"];
 /// The two people of the recordings and their videos.
 const PEOPLE: [(&str, &[&str]); 2] = [("A", &["a1", "a2", "a3"]), ("B", &["b1", "b3"])];
 
-/// Regression floors for the mean F1 over the five videos (measured values in
-/// docs/segmentation.md §3).
-const DEFAULT_FLOOR: f64 = 0.25;
-const UNSPLIT_FLOOR: f64 = 0.34;
+/// Regression floors for the mean F1 over the five videos, on the rows' own clock (measured
+/// 0.240 and 0.329, docs/segmentation.md §3; the earlier 0.25 / 0.34 were measured with the
+/// timestamps misread as milliseconds, which split a1, a3 and b1 at their minute boundaries).
+const DEFAULT_FLOOR: f64 = 0.23;
+const UNSPLIT_FLOOR: f64 = 0.32;
 
 fn data_dir() -> Option<PathBuf> {
     crate::helpers::shared("data/gesture_phase_uci").filter(|dir| dir.join("a1_raw.csv").is_file())
