@@ -175,7 +175,7 @@ fn draw_bodies<DB: DrawingBackend>(
 ) -> Result<(), PreviewError> {
     let (w, h) = area.dim_in_pixel();
     let picks = drawn(marks.len());
-    let title_style = (FAMILY, 15).into_font().color(&BLACK);
+    let title_style = (FAMILY, 14).into_font().color(&BLACK);
     if picks.is_empty() {
         area.draw(&Text::new(
             "no strokes: nothing to pose (the timeline shows the wrists)".to_owned(),
@@ -194,7 +194,7 @@ fn draw_bodies<DB: DrawingBackend>(
     let body_w = fronts.width() + sides.width();
     let body_h = fronts.height().max(sides.height());
     // The grid whose cells give the bodies the largest scale.
-    const TITLE_PX: f64 = 20.0;
+    const TITLE_PX: f64 = 34.0;
     const PAD_PX: f64 = 8.0;
     const NAME_PX: f64 = 18.0;
     let scale_for = |cols: usize| {
@@ -212,12 +212,21 @@ fn draw_bodies<DB: DrawingBackend>(
     let label_style = (FAMILY, 13).into_font().color(&BLACK);
     for ((&i, &f), cell) in picks.iter().zip(&frames).zip(&cells) {
         let mark = &marks[i];
-        cell.draw(&Text::new(
-            format!("{i}  {}  {:.2} s", mark.label, mark.middle_s()),
-            (PAD_PX as i32, 4),
-            title_style.clone(),
-        ))
-        .map_err(draw_error)?;
+        // Index and label, then the time: two short lines fit the narrow cells of a long take.
+        for (line, text) in [
+            format!("{i}  {}", mark.label),
+            format!("{:.2} s", mark.middle_s()),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            cell.draw(&Text::new(
+                text,
+                (PAD_PX as i32, 2 + 16 * line as i32),
+                title_style.clone(),
+            ))
+            .map_err(draw_error)?;
+        }
         let (cw, ch) = cell.dim_in_pixel();
         let top = TITLE_PX + PAD_PX;
         let usable_w = f64::from(cw) - 3.0 * PAD_PX;
@@ -385,11 +394,13 @@ fn draw_timeline<DB: DrawingBackend>(
                 Rectangle::new([(x, y - 5), (x + 20, y + 5)], colour.mix(0.45).filled())
             });
     }
-    // Labels in three staggered rows so that neighbours do not overwrite each other.
+    // Labels in three staggered rows so that neighbours do not overwrite each other; with more
+    // strokes than bodies, only the strokes that have a body above are labelled.
     let label_style = (FAMILY, 13).into_font().color(&BLACK);
     chart
-        .draw_series(marks.iter().enumerate().map(|(i, m)| {
-            let row = (i % 3) as f64;
+        .draw_series(drawn(marks.len()).into_iter().enumerate().map(|(k, i)| {
+            let m = &marks[i];
+            let row = (k % 3) as f64;
             Text::new(
                 format!("{i} {}", m.label),
                 (m.stroke.start_s, y_max * (0.98 - 0.07 * row)),

@@ -509,7 +509,8 @@ fn gaussian_smoothed(points: &[[f64; 3]], sigma: f64) -> Vec<[f64; 3]> {
 /// rest position for all of it.
 fn rest_distances(smooth: &[[f64; 3]], window_frames: f64, fps: f64) -> Vec<f64> {
     let n = smooth.len();
-    if !(window_frames < n as f64) {
+    // Also when the window is infinite (or NaN, which `validate` refuses).
+    if window_frames.is_nan() || window_frames >= n as f64 {
         let rest = rest_position(smooth);
         return smooth.iter().map(|&p| distance(p, rest)).collect();
     }
