@@ -288,51 +288,16 @@ mod tests {
         text += &format!("}}\nMOTION\nFrames: {FRAMES}\nFrame Time: {}\n", 1.0 / FPS);
         for f in 0..FRAMES {
             let hips = [3.0 * f as f64, 100.0 + (f % 3) as f64, -2.0 * f as f64];
-            // Left arm: raise about Z; right arm: +90° about Z turns its −X bone straight down.
-            let row = [
-                hips[0],
-                hips[1],
-                hips[2],
-                0.0,
-                0.0,
-                0.0, // Hips
-                0.0,
-                0.0,
-                0.0, // Spine
-                0.0,
-                0.0,
-                0.0, // Head
-                raise_deg(f),
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0, // left arm
-                90.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0, // right arm
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0, // legs
-            ];
+            // Channels in file order: hips (6), spine and head (3 each), the left arm's three
+            // joints (raised about Z at the shoulder), the right arm's (+90° about Z turns its −X
+            // bone straight down), the legs' four joints.
+            let mut row = vec![hips[0], hips[1], hips[2], 0.0, 0.0, 0.0];
+            row.extend([0.0; 6]);
+            row.extend([raise_deg(f), 0.0, 0.0]);
+            row.extend([0.0; 6]);
+            row.extend([90.0, 0.0, 0.0]);
+            row.extend([0.0; 6]);
+            row.extend([0.0; 12]);
             let row: Vec<String> = row.iter().map(|v| v.to_string()).collect();
             text += &row.join(" ");
             text.push('\n');
