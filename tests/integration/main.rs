@@ -16,6 +16,7 @@ mod motion_bvh;
 mod motion_retarget;
 mod pipeline;
 mod pitch_praat;
+mod preview;
 mod segment_uci;
 mod timing_peaks;
 mod unity_client;
