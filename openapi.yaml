@@ -53,6 +53,7 @@ paths:
         - $ref: '#/components/parameters/PeakMinDistance'
         - $ref: '#/components/parameters/MatchMode'
         - $ref: '#/components/parameters/Speaker'
+        - $ref: '#/components/parameters/Labels'
         - $ref: '#/components/parameters/ScaleVelocity'
         - $ref: '#/components/parameters/ScaleAcceleration'
         - $ref: '#/components/parameters/ScaleSize'
@@ -347,6 +348,15 @@ components:
       in: query
       description: Only strokes of this speaker (400 `unknown_speaker` if the database has none).
       schema: {type: string, minLength: 1}
+    Labels:
+      name: labels
+      in: query
+      description: >-
+        Only strokes with one of these labels, comma-separated (e.g. `beat,palm_up`; the default
+        database's are beat, palm_up, shaping, sweep, deictic, cyclic). 400 `unknown_label`
+        naming the database's labels if one is not among them.
+      schema: {type: string, minLength: 1}
+      example: beat,palm_up
     ScaleVelocity:
       name: scale_velocity
       in: query
@@ -440,7 +450,7 @@ components:
       description: |
         `invalid_parameter` (a query or path value out of range, unknown or repeated; the message
         names it and its allowed range), `empty_body`, `invalid_multipart` (unreadable multipart
-        or no `audio` field), `unknown_speaker`, `bad_request` (the body could not be read).
+        or no `audio` field), `unknown_speaker`, `unknown_label`, `bad_request` (the body could not be read).
       headers:
         X-Request-Id: {$ref: '#/components/headers/RequestId'}
       content:
@@ -536,6 +546,7 @@ components:
                 - empty_body
                 - invalid_multipart
                 - unknown_speaker
+                - unknown_label
                 - bad_request
                 - unauthorized
                 - not_found
@@ -623,6 +634,9 @@ components:
             peak_min_distance_s: {type: number}
             no_repeat: {type: boolean}
             speaker: {type: string}
+            labels:
+              type: array
+              items: {type: string}
             seed: {type: integer, minimum: 0}
             scale: {$ref: '#/components/schemas/ParameterValues'}
         gestures:
@@ -668,6 +682,7 @@ components:
             gesture_id: {type: integer, minimum: 0}
             source: {type: string}
             speaker: {type: string}
+            label: {type: string, description: "The stroke's label (generator kind or annotation label); omitted when it has none."}
             hand: {$ref: '#/components/schemas/Hand'}
             normalized: {$ref: '#/components/schemas/ParameterValues'}
             raw: {$ref: '#/components/schemas/ParameterValues'}
@@ -693,5 +708,6 @@ components:
         end_frame: {type: integer, minimum: 0}
         hand: {$ref: '#/components/schemas/Hand'}
         speaker: {type: string}
+        label: {type: string}
         raw: {$ref: '#/components/schemas/ParameterValues'}
         normalized: {$ref: '#/components/schemas/ParameterValues'}

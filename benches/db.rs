@@ -61,6 +61,7 @@ fn synthetic(n: usize, frames: usize, motion: &Motion) -> Vec<u8> {
         let row = StrokeRow {
             source: 0,
             speaker: 0,
+            label: expressgesture::db::NO_LABEL,
             hand: if i % 2 == 0 { Hand::Left } else { Hand::Right },
             start_frame: (i as u32) % 900_000,
             end_frame: (i as u32) % 900_000 + len - 1,

@@ -16,6 +16,7 @@ struct Table {
     normalized: [Vec<f32>; 5],
     duration_s: Vec<f32>,
     speaker: Vec<u32>,
+    label: Vec<u32>,
 }
 
 fn table(n: usize) -> Table {
@@ -34,6 +35,7 @@ fn table(n: usize) -> Table {
         }),
         duration_s: (0..n).map(|_| 0.3 + 1.2 * rng.random::<f32>()).collect(),
         speaker: vec![0; n],
+        label: (0..n).map(|g| (g % 6) as u32).collect(),
     }
 }
 
@@ -41,21 +43,34 @@ fn query(c: &mut Criterion) {
     let mut group = c.benchmark_group("rank_query");
     // The speaker filter (every stroke is speaker 0, so the result is the same) takes the path
     // that filters stroke by stroke instead of counting from the index's stored prefixes.
-    for (n, speaker) in [(23_700usize, None), (1_000_000, None), (23_700, Some(0))] {
+    // The label filter keeps two of the six labels (a third of the strokes), as `labels=beat,palm_up`.
+    let cases: [(usize, Option<u32>, Option<Vec<bool>>); 4] = [
+        (23_700, None, None),
+        (1_000_000, None, None),
+        (23_700, Some(0), None),
+        (
+            23_700,
+            None,
+            Some(vec![true, true, false, false, false, false]),
+        ),
+    ];
+    for (n, speaker, label_filter) in cases {
         let t = table(n);
         let columns = StrokeColumns {
             normalized: std::array::from_fn(|p| t.normalized[p].as_slice()),
             duration_s: &t.duration_s,
             speaker: &t.speaker,
+            label: &t.label,
         };
         let used = vec![false; n];
         let index = RankIndex::new(&columns);
         let mut matcher = Matcher::new(n);
         let mut out = Vec::new();
         let mut k = 0u32;
-        let name = match speaker {
-            None => format!("{n}_strokes"),
-            Some(_) => format!("{n}_strokes_speaker_filter"),
+        let name = match (speaker, &label_filter) {
+            (Some(_), _) => format!("{n}_strokes_speaker_filter"),
+            (None, Some(_)) => format!("{n}_strokes_label_filter"),
+            (None, None) => format!("{n}_strokes"),
         };
         group.bench_function(name, |b| {
             b.iter(|| {
@@ -65,6 +80,7 @@ fn query(c: &mut Criterion) {
                     target: [q, 1.0 - q, 0.5, q * 0.5, 0.5],
                     max_duration_s: 1.2,
                     speaker,
+                    labels: label_filter.as_deref(),
                     used: &used,
                     no_repeat: false,
                     mode: MatchMode::Rank,

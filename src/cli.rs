@@ -70,6 +70,30 @@ enum DbCommand {
     Verify(DbVerifyArgs),
     /// The standard rig (Mixamo names, T-pose, fingers) as BVH, in centimetres.
     Rig(DbRigArgs),
+    /// Procedural talking gestures: BVH takes + a strokes CSV for `db build`.
+    Procedural(DbProceduralArgs),
+}
+
+#[derive(Debug, Args)]
+struct DbProceduralArgs {
+    /// The skeleton to generate on (its frame 0 is the bind pose); default the standard rig.
+    #[arg(long, value_name = "BVH")]
+    rig: Option<PathBuf>,
+    /// JSON joint-name map for --rig (joint names, unit, up axis).
+    #[arg(long, value_name = "FILE")]
+    joint_map: Option<PathBuf>,
+    /// Strokes to generate.
+    #[arg(long)]
+    count: usize,
+    /// Seed of the generator (same seed, same skeleton → same bytes).
+    #[arg(long)]
+    seed: u64,
+    /// Strokes per BVH take.
+    #[arg(long, default_value_t = 25)]
+    strokes_per_take: usize,
+    /// The folder to write take_NNNN.bvh and strokes.csv into (created if missing).
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -115,7 +139,8 @@ struct DbInspectArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     json: bool,
-    /// List every gesture (id, source, frames, hand, speaker, raw and normalised parameters).
+    /// List every gesture (id, source, frames, hand, speaker, label, raw and normalised
+    /// parameters).
     #[arg(long)]
     gestures: bool,
 }
@@ -204,6 +229,10 @@ pub struct TuningArgs {
     /// Only strokes of this speaker of the database.
     #[arg(long)]
     speaker: Option<String>,
+    /// Only strokes with one of these labels, comma-separated (e.g. `beat,palm_up`; `db
+    /// inspect` lists a database's labels).
+    #[arg(long, value_name = "LIST")]
+    labels: Option<String>,
     /// Multiplier of the predicted velocity before the search (0–10).
     #[arg(long, default_value_t = 1.0)]
     scale_velocity: f64,
@@ -251,6 +280,14 @@ impl TuningArgs {
                 MatchModeArg::Distance => MatchMode::Distance,
             },
             speaker: self.speaker.clone(),
+            labels: match &self.labels {
+                None => None,
+                Some(list) => Some(crate::pipeline::parse_labels(list).ok_or_else(|| {
+                    Failure::input(anyhow::anyhow!(
+                        "--labels: expected comma-separated labels such as beat,palm_up, found {list:?}"
+                    ))
+                })?),
+            },
             scale: [
                 self.scale_velocity,
                 self.scale_acceleration,
@@ -400,17 +437,7 @@ struct TrainArgs {
 
 fn train(args: &TrainArgs) -> Result<(), Failure> {
     let set: crate::gemaps::FeatureSet = args.set.parse().map_err(Failure::input)?;
-    let joint_map = match &args.joint_map {
-        None => motion::JointMap::default(),
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))
-                .map_err(Failure::Input)?;
-            motion::JointMap::from_json(&text)
-                .with_context(|| path.display().to_string())
-                .map_err(Failure::Input)?
-        }
-    };
+    let joint_map = read_joint_map(args.joint_map.as_deref())?;
     let recordings = crate::training::read_manifest(&args.pairs).map_err(Failure::input)?;
     let bar = indicatif::ProgressBar::new(recordings.len() as u64).with_message("recordings");
     let extractor = crate::gemaps::Extractor::new(set);
@@ -505,6 +532,7 @@ fn run(command: Command) -> Result<(), Failure> {
                 crate::motion::bvh::write_as_read(&t_pose).as_bytes(),
             )
         }
+        Command::Db(DbCommand::Procedural(args)) => db_procedural(&args),
         Command::Features(args) => features(&args),
         Command::Serve(args) => serve(args),
         Command::Probe { url } if crate::server::probe_blocking(&url) => Ok(()),
@@ -769,6 +797,81 @@ pub fn load_clip(path: &Path, max_audio_s: f64) -> Result<Clip, Failure> {
     Ok(clip)
 }
 
+/// The joint map of a `--joint-map` file, or the defaults.
+fn read_joint_map(path: Option<&Path>) -> Result<motion::JointMap, Failure> {
+    let Some(path) = path else {
+        return Ok(motion::JointMap::default());
+    };
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read {}", path.display()))
+        .map_err(Failure::Input)?;
+    motion::JointMap::from_json(&text)
+        .with_context(|| path.display().to_string())
+        .map_err(Failure::Input)
+}
+
+fn db_procedural(args: &DbProceduralArgs) -> Result<(), Failure> {
+    use crate::procedural::{self, Settings};
+    let (rig, roles, space) = match &args.rig {
+        None => {
+            let rig = motion::rig::t_pose(1.0 / 30.0);
+            let roles = motion::JointMap::default()
+                .resolve(rig.skeleton())
+                .map_err(Failure::internal)?;
+            let space = motion::BodySpace::resolve(&rig, Some(motion::Unit::Cm), None)
+                .map_err(Failure::internal)?;
+            (rig, roles, space)
+        }
+        Some(path) => {
+            let map = read_joint_map(args.joint_map.as_deref())?;
+            let file = crate::db::ingest::InputFile {
+                given: path.display().to_string(),
+                path: path.clone(),
+            };
+            let source = crate::db::ingest::load_source(&file, &map).map_err(Failure::input)?;
+            (source.motion, source.roles, source.space)
+        }
+    };
+    let settings = Settings {
+        count: args.count,
+        seed: args.seed,
+        strokes_per_take: args.strokes_per_take,
+    };
+    let generated =
+        procedural::generate(&rig, &roles, &space, &settings).map_err(Failure::input)?;
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))
+        .map_err(Failure::Input)?;
+    let mut staged = Vec::with_capacity(generated.takes.len() + 1);
+    let paths: Vec<PathBuf> = generated
+        .takes
+        .iter()
+        .map(|(name, _)| args.output.join(name))
+        .chain([args.output.join("strokes.csv")])
+        .collect();
+    for ((_, take), path) in generated.takes.iter().zip(&paths) {
+        staged.push(Staged::new(
+            path,
+            motion::bvh::write_as_read(take).as_bytes(),
+        )?);
+    }
+    let csv = procedural::strokes_csv(&generated.strokes);
+    staged.push(Staged::new(
+        paths.last().expect("the CSV path"),
+        csv.as_bytes(),
+    )?);
+    for file in staged {
+        file.commit()?;
+    }
+    eprintln!(
+        "wrote {}: {} strokes in {} takes and strokes.csv",
+        args.output.display(),
+        generated.strokes.len(),
+        generated.takes.len()
+    );
+    Ok(())
+}
+
 fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
     use crate::db::ingest::{self, BuildSettings};
     if !(args.context_s.is_finite() && (0.0..=5.0).contains(&args.context_s)) {
@@ -777,17 +880,7 @@ fn db_build(args: &DbBuildArgs) -> Result<(), Failure> {
             args.context_s
         )));
     }
-    let joint_map = match &args.joint_map {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read {}", p.display()))
-                .map_err(Failure::Input)?;
-            crate::motion::JointMap::from_json(&text)
-                .with_context(|| p.display().to_string())
-                .map_err(Failure::Input)?
-        }
-        None => crate::motion::JointMap::default(),
-    };
+    let joint_map = read_joint_map(args.joint_map.as_deref())?;
     let files = ingest::collect_inputs(&args.inputs).map_err(Failure::input)?;
     let bar = indicatif::ProgressBar::new(files.len() as u64).with_style(
         indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} BVH files {msg}")
@@ -944,6 +1037,14 @@ fn db_inspect(args: &DbInspectArgs) -> Result<(), Failure> {
     }
     for s in &summary.speakers {
         let _ = writeln!(out, "  speaker     {} ({} gestures)", s.name, s.gestures);
+    }
+    if !summary.labels.is_empty() {
+        let labels: Vec<String> = summary
+            .labels
+            .iter()
+            .map(|l| format!("{} {}", l.name, l.gestures))
+            .collect();
+        let _ = writeln!(out, "  labels      {}", labels.join(", "));
     }
     let _ = writeln!(out, "  license     {}", summary.license);
     let _ = writeln!(out, "  sources     {}", summary.sources.len());

@@ -40,6 +40,9 @@ pub mod motion;
 // Offline: the five expressive parameters of a stroke.
 pub mod params;
 
+// Offline: a procedural talking-gesture generator (BVH takes + strokes CSV for `db build`).
+pub mod procedural;
+
 // Offline: the gesture database table file — builder, memory-mapped reader, verify.
 pub mod db;
 

@@ -62,6 +62,8 @@ pub struct StrokeColumns<'a> {
     pub duration_s: &'a [f32],
     /// Speaker id of each stroke.
     pub speaker: &'a [u32],
+    /// Label id of each stroke (`db::NO_LABEL` for none).
+    pub label: &'a [u32],
 }
 
 impl StrokeColumns<'_> {
@@ -85,6 +87,9 @@ pub struct Query<'a> {
     pub max_duration_s: f64,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<u32>,
+    /// Only strokes whose label id `l` has `labels[l]` set, when set (a stroke without a
+    /// label, or with an id past the slice, is filtered out).
+    pub labels: Option<&'a [bool]>,
     /// Strokes already used in this request (`used[g]`), or empty for none.
     pub used: &'a [bool],
     /// Never reuse a stroke: used strokes are filtered out instead of ranked last.
@@ -196,6 +201,8 @@ pub struct RankIndex {
     rows: Vec<u32>,
     /// Speaker of each position.
     speakers: Vec<u32>,
+    /// Label of each position.
+    labels: Vec<u32>,
     /// Grid levels and known weight of each position.
     strokes: Vec<PackedStroke>,
     /// The parameters some stroke knows, ascending: the slots of a [`PackedStroke`] and of the
@@ -288,6 +295,7 @@ impl RankIndex {
             durations_s: order.iter().map(|&g| table.duration_s[g]).collect(),
             rows: order.iter().map(|&g| g as u32).collect(),
             speakers: order.iter().map(|&g| table.speaker[g]).collect(),
+            labels: order.iter().map(|&g| table.label[g]).collect(),
             strokes,
             parameters,
             block_len,
@@ -449,7 +457,9 @@ impl Matcher {
     fn rank_candidates(&mut self, index: &RankIndex, query: &Query<'_>, out: &mut Vec<Candidate>) {
         let range = index.duration_range(query.max_duration_s);
         // No-repeat filters nothing when nothing is used.
-        let only_duration = query.speaker.is_none() && (!query.no_repeat || query.used.is_empty());
+        let only_duration = query.speaker.is_none()
+            && query.labels.is_none()
+            && (!query.no_repeat || query.used.is_empty());
         self.best.clear();
         if only_duration {
             // The filtered strokes are the range: counts from the stored prefixes, one
@@ -472,6 +482,7 @@ impl Matcher {
                 range
                     .filter(|&i| {
                         query.speaker.is_none_or(|s| index.speakers[i] == s)
+                            && label_allowed(query.labels, index.labels[i])
                             && !(query.no_repeat && is_used(query.used, index.rows[i] as usize))
                     })
                     .map(|i| i as u32),
@@ -543,6 +554,11 @@ impl Matcher {
         }
         sum * RENORMALISATION[known]
     }
+}
+
+/// Whether a stroke of label id `label` passes the label filter.
+fn label_allowed(labels: Option<&[bool]>, label: u32) -> bool {
+    labels.is_none_or(|allowed| allowed.get(label as usize).copied().unwrap_or(false))
 }
 
 fn is_used(used: &[bool], row: usize) -> bool {
@@ -675,6 +691,7 @@ fn distance_candidates(table: &StrokeColumns<'_>, query: &Query<'_>, out: &mut V
         let duration = f64::from(table.duration_s[g]);
         if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
             || query.speaker.is_some_and(|s| table.speaker[g] != s)
+            || !label_allowed(query.labels, table.label[g])
             || (query.no_repeat && is_used(query.used, g))
         {
             continue;
@@ -787,11 +804,13 @@ pub struct Table<'a> {
 
 /// A request's matching settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlanSettings {
+pub struct PlanSettings<'a> {
     /// Rank or distance scores.
     pub mode: MatchMode,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<u32>,
+    /// Only strokes whose label id is set here, when set.
+    pub labels: Option<&'a [bool]>,
     /// Multipliers of the predictions before search, in [`PARAMETERS`](crate::params::PARAMETERS) order.
     pub scale: [f64; 5],
     /// Never reuse a stroke within the request.
@@ -845,7 +864,7 @@ pub fn plan(
     slots: &[GestureSlot],
     predictions: &[[f64; 5]],
     audio_duration_s: f64,
-    settings: &PlanSettings,
+    settings: &PlanSettings<'_>,
 ) -> Plan {
     let duration_s = |g: u32| f64::from(table.columns.duration_s[g as usize]);
     let mut matcher = Matcher::new(table.columns.len());
@@ -871,6 +890,7 @@ pub fn plan(
             target,
             max_duration_s,
             speaker: settings.speaker,
+            labels: settings.labels,
             used: &used,
             no_repeat: settings.no_repeat,
             mode: settings.mode,
@@ -1009,6 +1029,7 @@ mod tests {
         normalized: [Vec<f32>; 5],
         duration_s: Vec<f32>,
         speaker: Vec<u32>,
+        label: Vec<u32>,
     }
 
     impl Table {
@@ -1017,6 +1038,7 @@ mod tests {
                 normalized: std::array::from_fn(|p| self.normalized[p].as_slice()),
                 duration_s: &self.duration_s,
                 speaker: &self.speaker,
+                label: &self.label,
             }
         }
     }
@@ -1034,6 +1056,9 @@ mod tests {
                 d >= MIN_STROKE_S
                     && d <= query.max_duration_s
                     && query.speaker.is_none_or(|s| table.speaker[g] == s)
+                    && query
+                        .labels
+                        .is_none_or(|l| l.get(table.label[g] as usize) == Some(&true))
                     && !(query.no_repeat && used(g))
             })
             .collect();
@@ -1126,8 +1151,10 @@ mod tests {
                 proptest::array::uniform5(proptest::bool::weighted(0.2)),
                 proptest::collection::vec(duration(), n),
                 proptest::collection::vec(0u32..3, n),
+                // Labels 0–2 and strokes without one.
+                proptest::collection::vec(prop_oneof![3 => 0u32..3, 1 => Just(u32::MAX)], n),
             )
-                .prop_map(|(mut normalized, lacking, duration_s, speaker)| {
+                .prop_map(|(mut normalized, lacking, duration_s, speaker, label)| {
                     for (column, lacking) in normalized.iter_mut().zip(lacking) {
                         if lacking {
                             column.fill(f32::NAN);
@@ -1137,6 +1164,7 @@ mod tests {
                         normalized,
                         duration_s,
                         speaker,
+                        label,
                     }
                 })
         })
@@ -1159,6 +1187,7 @@ mod tests {
                 1 => Just(f64::from(0.2f32)),
             ],
             speaker in proptest::option::of(0u32..3),
+            labels in proptest::option::of(proptest::collection::vec(any::<bool>(), 0..4)),
             used_seed in any::<u64>(),
             used_density in 0u32..4,
             no_repeat in any::<bool>(),
@@ -1177,6 +1206,7 @@ mod tests {
                 target,
                 max_duration_s,
                 speaker,
+                labels: labels.as_deref(),
                 used: &used,
                 no_repeat,
                 mode: if distance { MatchMode::Distance } else { MatchMode::Rank },
@@ -1209,11 +1239,13 @@ mod tests {
             }),
             duration_s: (0..n).map(|g| 0.3 + g as f32 / n as f32).collect(),
             speaker: vec![0; n],
+            label: vec![0; n],
         };
         let query = Query {
             target: [1.0; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1241,11 +1273,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 6],
             speaker: vec![0; 6],
+            label: vec![0; 6],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1281,11 +1315,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 3],
             speaker: vec![0; 3],
+            label: vec![0; 3],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1308,12 +1344,14 @@ mod tests {
             normalized: std::array::from_fn(|_| vec![0.5, 0.9]),
             duration_s: vec![1.0; 2],
             speaker: vec![0; 2],
+            label: vec![0; 2],
         };
         let used = [true, false];
         let mut query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &used,
             no_repeat: false,
             mode: MatchMode::Distance,

@@ -35,6 +35,8 @@ pub struct GenerateRequest {
     pub match_mode: MatchMode,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<String>,
+    /// Only strokes with one of these labels, when set (`labels=beat,palm_up`).
+    pub labels: Option<Vec<String>>,
     /// Multipliers of the predictions before search (0–10), in the parameters' order.
     pub scale: [f64; 5],
     /// Never reuse a stroke within the request.
@@ -54,6 +56,7 @@ impl Default for GenerateRequest {
             peak_min_distance_s: 1.1,
             match_mode: MatchMode::Rank,
             speaker: None,
+            labels: None,
             scale: [1.0; 5],
             no_repeat: false,
             fps: None,
@@ -61,6 +64,13 @@ impl Default for GenerateRequest {
             max_audio_s: 600.0,
         }
     }
+}
+
+/// A `labels` list (`beat,palm_up`): comma-separated, each label trimmed and non-empty;
+/// `None` for an empty list or an empty label.
+pub fn parse_labels(list: &str) -> Option<Vec<String>> {
+    let labels: Vec<String> = list.split(',').map(|l| l.trim().to_owned()).collect();
+    labels.iter().all(|l| !l.is_empty()).then_some(labels)
 }
 
 /// The names of the scale settings, in the parameters' order (`scale_velocity` …).
@@ -81,17 +91,24 @@ impl GenerateRequest {
             peak_min_distance_s: self.peak_min_distance_s,
             no_repeat: self.no_repeat,
             speaker: self.speaker.clone(),
+            labels: self.labels.clone(),
             seed: self.seed,
             scale: (self.scale != [1.0; 5])
                 .then(|| ParameterValues::from_array(self.scale, &[true; 5])),
         }
     }
 
-    /// The matching settings, with the speaker resolved to its id.
-    pub fn plan_settings(&self, speaker: Option<u32>) -> PlanSettings {
+    /// The matching settings, with the speaker resolved to its id and the labels to a mask of
+    /// label ids.
+    pub fn plan_settings<'a>(
+        &self,
+        speaker: Option<u32>,
+        labels: Option<&'a [bool]>,
+    ) -> PlanSettings<'a> {
         PlanSettings {
             mode: self.match_mode,
             speaker,
+            labels,
             scale: self.scale,
             no_repeat: self.no_repeat,
             seed: self.seed,
@@ -154,6 +171,14 @@ pub enum PipelineError {
         /// The name asked for.
         found: String,
         /// The speakers there are, comma-separated.
+        known: String,
+    },
+    /// `labels` names a label the database does not have.
+    #[error("unknown label {found:?}; the database has: {known}")]
+    UnknownLabel {
+        /// The label asked for.
+        found: String,
+        /// The labels there are, comma-separated (`none` for a database without labels).
         known: String,
     },
     /// A failure inside the engine (never the request's fault); the cause is kept for the log.
@@ -478,6 +503,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         }
         request.validate()?;
         let speaker = self.speaker_id(request.speaker.as_deref())?;
+        let labels = self.label_mask(request.labels.as_deref())?;
         let duration_s = clip.duration_s();
         // The database's rate by default, within the range a request may ask for.
         let fps = request.fps.unwrap_or_else(|| snap_fps(self.db.meta().fps));
@@ -500,7 +526,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         drop(frames);
         let predictions = info_span!("prediction").in_scope(|| self.model.predict(&features));
         let table = self.table();
-        let settings = request.plan_settings(speaker);
+        let settings = request.plan_settings(speaker, labels.as_deref());
         let plan = info_span!("matching").in_scope(|| {
             matching::plan(&table, &timing.slots, &predictions, duration_s, &settings)
         });
@@ -539,6 +565,27 @@ impl<D: AsRef<[u8]>> Engine<D> {
             }
         })?;
         Ok(Some(id as u32))
+    }
+
+    /// Which label ids the request allows, when it names labels.
+    fn label_mask(&self, names: Option<&[String]>) -> Result<Option<Vec<bool>>, PipelineError> {
+        let Some(names) = names else { return Ok(None) };
+        let labels = &self.db.meta().labels;
+        let mut allowed = vec![false; labels.len()];
+        for name in names {
+            let id = labels.iter().position(|l| l == name).ok_or_else(|| {
+                PipelineError::UnknownLabel {
+                    found: name.clone(),
+                    known: if labels.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        labels.join(", ")
+                    },
+                }
+            })?;
+            allowed[id] = true;
+        }
+        Ok(Some(allowed))
     }
 
     /// What matching and synthesis read of the table.
@@ -634,6 +681,7 @@ fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
         normalized: std::array::from_fn(|p| db.normalized(Parameter::ALL[p])),
         duration_s: db.durations_s(),
         speaker: db.speaker_ids(),
+        label: db.label_ids(),
     }
 }
 

@@ -89,6 +89,9 @@ pub struct Settings {
     /// The speaker filter, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speaker: Option<String>,
+    /// The label filter, when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub labels: Option<Vec<String>>,
     /// The seed, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
@@ -174,6 +177,9 @@ pub struct Match {
     pub source: String,
     /// Its speaker.
     pub speaker: String,
+    /// Its label (the gesture kind), when the database gives it one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     /// The active hand.
     pub hand: Hand,
     /// Its normalised parameters (`normalized`, as `db inspect --gestures` names them).
@@ -280,6 +286,7 @@ pub fn assemble<D: AsRef<[u8]>>(
                     gesture_id: c.gesture,
                     source: entry.source,
                     speaker: entry.speaker,
+                    label: entry.label,
                     hand: entry.hand,
                     normalized: entry.normalized,
                     raw: entry.raw,
@@ -342,6 +349,7 @@ mod tests {
                 gesture_id: 3,
                 source: "a.bvh".into(),
                 speaker: "s".into(),
+                label: Some("beat".into()),
                 hand: Hand::Right,
                 normalized: ParameterValues::default(),
                 raw: ParameterValues::default(),

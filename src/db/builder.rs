@@ -20,6 +20,8 @@ pub struct StrokeRow {
     pub source: u32,
     /// Index into the metadata's `speakers`.
     pub speaker: u32,
+    /// Index into the metadata's `labels`, or [`super::NO_LABEL`].
+    pub label: u32,
     /// The active arm (`Left` or `Right`; `Both` is stored as right).
     pub hand: Hand,
     /// First stroke frame in the source.
@@ -222,6 +224,7 @@ impl TableBuilder {
         let duration: Vec<f32> = self.rows.iter().map(|r| r.duration_s).collect();
         let source: Vec<u32> = self.rows.iter().map(|r| r.source).collect();
         let speaker: Vec<u32> = self.rows.iter().map(|r| r.speaker).collect();
+        let label: Vec<u32> = self.rows.iter().map(|r| r.label).collect();
         let hand: Vec<u8> = self
             .rows
             .iter()
@@ -246,6 +249,7 @@ impl TableBuilder {
             bytemuck::cast_slice(&duration).to_vec(),
             bytemuck::cast_slice(&source).to_vec(),
             bytemuck::cast_slice(&speaker).to_vec(),
+            bytemuck::cast_slice(&label).to_vec(),
             hand,
             bytemuck::cast_slice(&frames).to_vec(),
             bytemuck::cast_slice(&wrists).to_vec(),

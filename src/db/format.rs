@@ -19,7 +19,8 @@
 pub const MAGIC: [u8; 8] = [0x89, b'E', b'G', b'D', b'B', 0x0d, 0x0a, 0x1a];
 
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2 added the `label` section and the metadata's `labels` vocabulary.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Section alignment in bytes (a cache line; more than any column type needs).
 pub const ALIGN: usize = 64;

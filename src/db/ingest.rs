@@ -144,6 +144,8 @@ pub struct StrokeSpec {
     pub interval: StrokeInterval,
     /// The speaker, when the annotation names one.
     pub speaker: Option<String>,
+    /// The label (gesture kind), when the annotation gives one.
+    pub label: Option<String>,
 }
 
 /// Settings of a build.
@@ -273,7 +275,11 @@ fn find_license(path: &Path) -> Option<String> {
     None
 }
 
-fn load_one(file: &InputFile, map: &JointMap) -> Result<LoadedSource, IngestError> {
+/// Reads one BVH into the common layout with its joint roles, body space and body track.
+///
+/// # Errors
+/// [`IngestError`] naming the file: unreadable, not BVH, no arm roles, unknown unit.
+pub fn load_source(file: &InputFile, map: &JointMap) -> Result<LoadedSource, IngestError> {
     let bytes = std::fs::read(&file.path).map_err(io_err(&file.path))?;
     let path = || file.given.clone();
     let source = bvh::parse(&bytes).map_err(|source| IngestError::Bvh {
@@ -319,7 +325,7 @@ pub fn load_sources(
     let loaded: Vec<Result<LoadedSource, IngestError>> = files
         .par_iter()
         .map(|f| {
-            let r = load_one(f, map);
+            let r = load_source(f, map);
             progress();
             r
         })
@@ -403,6 +409,18 @@ pub fn build(
             }
         }
     };
+    // Sorted, so that the vocabulary and its indices depend on the labels alone.
+    let labels: Vec<String> = strokes
+        .iter()
+        .filter_map(|s| s.label.clone())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let label_id = |l: &Option<String>| {
+        l.as_ref().map_or(super::NO_LABEL, |l| {
+            labels.binary_search(l).expect("collected above") as u32
+        })
+    };
     let mut report = BuildReport::default();
     let mut rows: Vec<(StrokeRow, Vec<f32>)> = Vec::with_capacity(strokes.len());
     let mut speeds: Vec<f64> = Vec::new();
@@ -444,6 +462,7 @@ pub fn build(
             StrokeRow {
                 source: spec.source as u32,
                 speaker: speaker_id(speaker),
+                label: label_id(&spec.label),
                 hand: p.hand,
                 start_frame: f0 as u32,
                 end_frame: f1 as u32,
@@ -506,6 +525,7 @@ pub fn build(
         v_max_m_s,
         sources: source_infos,
         speakers,
+        labels,
         license: licenses.join("; "),
         rest_pose,
         motion: MotionInfo {
@@ -536,6 +556,16 @@ pub fn build(
 /// An annotation does not belong to any input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MatchError {
+    /// A label the database cannot store or filter by.
+    #[error(
+        "annotation line {line}: label '{found}': expected 1 to 64 bytes without commas or control characters"
+    )]
+    BadLabel {
+        /// The annotation's line.
+        line: usize,
+        /// The label found (its first 80 characters).
+        found: String,
+    },
     /// The annotation names a BVH that is not among the inputs.
     #[error(
         "annotation line {line}: {file} is not among the BVH inputs (paths in the CSV are relative to the CSV's folder)"
@@ -598,9 +628,29 @@ pub fn strokes_from_annotations(
                     hand: a.hand.unwrap_or(crate::motion::Hand::Both),
                 },
                 speaker: a.speaker.clone(),
+                label: match &a.label {
+                    Some(l) => Some(checked_label(l, a.line)?),
+                    None => None,
+                },
             })
         })
         .collect()
+}
+
+/// Longest label, in bytes.
+pub const MAX_LABEL_LEN: usize = 64;
+
+/// A label as the database stores it: trimmed, 1–64 bytes, no comma (the `labels=` list
+/// separator) and no control character.
+fn checked_label(label: &str, line: usize) -> Result<String, MatchError> {
+    let l = label.trim();
+    if l.is_empty() || l.len() > MAX_LABEL_LEN || l.chars().any(|c| c == ',' || c.is_control()) {
+        return Err(MatchError::BadLabel {
+            line,
+            found: label.chars().take(80).collect(),
+        });
+    }
+    Ok(l.to_string())
 }
 
 /// Finds strokes automatically in every source (`segment::auto_strokes` on its wrist track),
@@ -619,6 +669,7 @@ pub fn auto_strokes(
                     source: i,
                     interval,
                     speaker: None,
+                    label: None,
                 })
                 .collect()
         })

@@ -21,6 +21,7 @@
 //! | `duration` | f32 | n | stroke duration, seconds ((f1 − f0)·dt) |
 //! | `source` | u32 | n | index into `meta.sources` |
 //! | `speaker` | u32 | n | index into `meta.speakers` |
+//! | `label` | u32 | n | index into `meta.labels`, or [`NO_LABEL`] |
 //! | `hand` | u8 | n | active arm: 0 left, 1 right |
 //! | `frames` | u32 | 2 × n | first and last stroke frame in the source (inclusive) |
 //! | `wrists` | f32 | 12 × n | start left, start right, end left, end right wrist (body frame, m) |
@@ -43,7 +44,7 @@ use crate::motion::{BodySpace, JointRoles, Skeleton};
 use crate::params::PARAMETER_COUNT;
 
 /// The section names, in file order.
-pub const SECTIONS: [&str; 13] = [
+pub const SECTIONS: [&str; 14] = [
     "meta",
     "raw",
     "norm",
@@ -51,6 +52,7 @@ pub const SECTIONS: [&str; 13] = [
     "duration",
     "source",
     "speaker",
+    "label",
     "hand",
     "frames",
     "wrists",
@@ -60,7 +62,10 @@ pub const SECTIONS: [&str; 13] = [
 ];
 
 /// The table's schema string in the metadata.
-pub const SCHEMA: &str = "expressgesture.gesturedb/1";
+pub const SCHEMA: &str = "expressgesture.gesturedb/2";
+
+/// The `label` column's value for a stroke without a label.
+pub const NO_LABEL: u32 = u32::MAX;
 
 /// A table file could not be opened, read or verified.
 #[derive(Debug, thiserror::Error)]
@@ -243,6 +248,9 @@ pub struct Metadata {
     pub sources: Vec<SourceInfo>,
     /// Speaker names.
     pub speakers: Vec<String>,
+    /// Stroke labels (the gesture kinds of a procedural database, an annotation's `label`
+    /// column for motion capture), sorted; the `label` column indexes them.
+    pub labels: Vec<String>,
     /// The licences of the sources, joined ("; ") in first-seen order.
     pub license: String,
     /// The rest pose.
@@ -269,6 +277,7 @@ impl Metadata {
             v_max_m_s: 0.0,
             sources: Vec::new(),
             speakers: Vec::new(),
+            labels: Vec::new(),
             license: String::new(),
             rest_pose: RestPose {
                 origin: "zeros".into(),

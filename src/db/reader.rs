@@ -23,12 +23,13 @@ const ORDER: usize = 3;
 const DURATION: usize = 4;
 const SOURCE: usize = 5;
 const SPEAKER: usize = 6;
-const HAND: usize = 7;
-const FRAMES: usize = 8;
-const WRISTS: usize = 9;
-const MOTION_AT: usize = 10;
-const CONTEXT: usize = 11;
-const MOTION: usize = 12;
+const LABEL: usize = 7;
+const HAND: usize = 8;
+const FRAMES: usize = 9;
+const WRISTS: usize = 10;
+const MOTION_AT: usize = 11;
+const CONTEXT: usize = 12;
+const MOTION: usize = 13;
 
 /// A table file opened for reading.
 #[derive(Debug)]
@@ -91,6 +92,9 @@ pub struct GestureEntry {
     pub hand: Hand,
     /// Speaker name.
     pub speaker: String,
+    /// The stroke's label, when it has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     /// Raw values (SI units, degrees).
     pub raw: ParamValues,
     /// Normalised values.
@@ -156,6 +160,8 @@ pub struct Summary {
     pub duration_s: [f64; 3],
     /// Gestures per speaker.
     pub speakers: Vec<NamedCount>,
+    /// Gestures per label (the vocabulary `labels=` filters by).
+    pub labels: Vec<NamedCount>,
     /// Sources.
     pub sources: Vec<SourceSummary>,
     /// Licences.
@@ -317,13 +323,14 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         }
         let n = usize::try_from(n64).map_err(|_| corrupt("stroke count too large"))?;
         let ch = meta.skeleton.channel_count() as u64;
-        let sizes: [(usize, u64); 11] = [
+        let sizes: [(usize, u64); 12] = [
             (RAW, 4 * PARAMETER_COUNT as u64),
             (NORM, 4 * PARAMETER_COUNT as u64),
             (ORDER, 4 * PARAMETER_COUNT as u64),
             (DURATION, 4),
             (SOURCE, 4),
             (SPEAKER, 4),
+            (LABEL, 4),
             (HAND, 1),
             (FRAMES, 8),
             (WRISTS, 48),
@@ -422,6 +429,22 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
     /// Speaker index of every stroke (into `meta().speakers`).
     pub fn speaker_ids(&self) -> &[u32] {
         self.col(SPEAKER)
+    }
+
+    /// Label index of every stroke (into `meta().labels`, [`super::NO_LABEL`] for none).
+    pub fn label_ids(&self) -> &[u32] {
+        self.col(LABEL)
+    }
+
+    /// The label of stroke `id`, if it has one.
+    ///
+    /// # Panics
+    /// If `id >= self.len()`.
+    pub fn label(&self, id: usize) -> Option<&str> {
+        self.meta
+            .labels
+            .get(self.label_ids()[id] as usize)
+            .map(String::as_str)
     }
 
     /// Active arm of every stroke: 0 left, 1 right.
@@ -560,6 +583,7 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
             end_frame,
             hand: self.hand(id),
             speaker: speaker.clone(),
+            label: self.label(id).map(String::from),
             raw: pick(RAW),
             normalized: pick(NORM),
         })
@@ -576,6 +600,12 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         let mut per_speaker = vec![0u64; self.meta.speakers.len()];
         for &s in self.speaker_ids() {
             if let Some(c) = per_speaker.get_mut(s as usize) {
+                *c += 1;
+            }
+        }
+        let mut per_label = vec![0u64; self.meta.labels.len()];
+        for &l in self.label_ids() {
+            if let Some(c) = per_label.get_mut(l as usize) {
                 *c += 1;
             }
         }
@@ -620,6 +650,16 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
                 .speakers
                 .iter()
                 .zip(per_speaker)
+                .map(|(name, gestures)| NamedCount {
+                    name: name.clone(),
+                    gestures,
+                })
+                .collect(),
+            labels: self
+                .meta
+                .labels
+                .iter()
+                .zip(per_label)
                 .map(|(name, gestures)| NamedCount {
                     name: name.clone(),
                     gestures,
@@ -743,6 +783,16 @@ impl<D: AsRef<[u8]>> GestureDb<D> {
         }
         if self.speaker_ids().iter().any(|&s| s as usize >= nk) {
             return Err(corrupt("section 'speaker' points past the speaker list"));
+        }
+        let nl = self.meta.labels.len();
+        if self
+            .label_ids()
+            .iter()
+            .any(|&l| l != super::NO_LABEL && l as usize >= nl)
+        {
+            return Err(corrupt(format!(
+                "section 'label' points past the {nl} labels of the metadata"
+            )));
         }
         if self.hand_codes().iter().any(|&h| h > 1) {
             return Err(corrupt("section 'hand' holds a code other than 0 or 1"));

@@ -58,6 +58,11 @@ impl ForwardKinematics {
         &self.positions
     }
 
+    /// Global positions from the last call to [`pose`](Self::pose) or [`rest`](Self::rest).
+    pub fn positions(&self) -> &[DVec3] {
+        &self.positions
+    }
+
     /// Global orientations from the last call to [`pose`](Self::pose) or [`rest`](Self::rest).
     pub fn rotations(&self) -> &[DMat3] {
         &self.rotations

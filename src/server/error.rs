@@ -29,6 +29,7 @@ pub const CODES: &[(u16, &str)] = &[
     (400, "empty_body"),
     (400, "invalid_multipart"),
     (400, "unknown_speaker"),
+    (400, "unknown_label"),
     (400, "bad_request"),
     (401, "unauthorized"),
     (404, "not_found"),
@@ -150,6 +151,7 @@ impl ApiError {
             Self::Pipeline(P::UnknownSpeaker { .. }) => {
                 (StatusCode::BAD_REQUEST, "unknown_speaker")
             }
+            Self::Pipeline(P::UnknownLabel { .. }) => (StatusCode::BAD_REQUEST, "unknown_label"),
             Self::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
             Self::Unauthorized => (StatusCode::UNAUTHORIZED, "unauthorized"),
             Self::NotFound(_) => (StatusCode::NOT_FOUND, "not_found"),

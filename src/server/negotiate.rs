@@ -111,6 +111,10 @@ pub const GENERATE_PARAMS: &[QueryParam] = &[
         kind: ParamKind::Text,
     },
     QueryParam {
+        name: "labels",
+        kind: ParamKind::Text,
+    },
+    QueryParam {
         name: SCALE_NAMES[0],
         kind: SCALE,
     },
@@ -277,6 +281,10 @@ pub fn generate_request(
             }
             "speaker" if raw.is_empty() => return Err(invalid(&param, &raw)),
             "speaker" => request.speaker = Some(raw),
+            "labels" => match crate::pipeline::parse_labels(&raw) {
+                Some(labels) => request.labels = Some(labels),
+                None => return Err(invalid(&param, &raw)),
+            },
             "no_repeat" => {
                 request.no_repeat = match raw.as_str() {
                     "true" => true,

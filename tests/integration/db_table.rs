@@ -40,6 +40,7 @@ fn synthetic_table(n: usize) -> (Vec<u8>, Vec<StrokeRow>, Motion) {
         license: "test".into(),
     }];
     meta.speakers = vec!["a".into(), "b".into()];
+    meta.labels = vec!["beat".into()];
     meta.v_max_m_s = 1.5;
     let mut b = TableBuilder::new(meta);
     let ch = motion.skeleton().channel_count();
@@ -50,6 +51,11 @@ fn synthetic_table(n: usize) -> (Vec<u8>, Vec<StrokeRow>, Motion) {
         let row = StrokeRow {
             source: 0,
             speaker: (i % 2) as u32,
+            label: if i % 4 == 0 {
+                0
+            } else {
+                expressgesture::db::NO_LABEL
+            },
             hand: if i % 3 == 0 { Hand::Left } else { Hand::Right },
             start_frame: start,
             end_frame: end,
@@ -223,6 +229,7 @@ fn building_from_bvh_measures_strokes_and_stores_their_motion() {
                 hand: Hand::Right,
             },
             speaker: None,
+            label: None,
         },
         StrokeSpec {
             source: 0,
@@ -232,6 +239,7 @@ fn building_from_bvh_measures_strokes_and_stores_their_motion() {
                 hand: Hand::Right,
             },
             speaker: None,
+            label: None,
         },
     ];
     let settings = BuildSettings {
