@@ -11,8 +11,9 @@
 //! - **distance mode**: Σ_known w_p · |v_p − q_p|, renormalised the same way;
 //! - the best [`CANDIDATES`] scores, strokes already used in the request after every unused one;
 //! - the transition choice: the best-scored candidate reachable from the previous stroke's end
-//!   at a wrist speed ≤ v_max, else the one needing the least speed; with a seed, a seeded draw
-//!   among the reachable ones weighted toward better scores.
+//!   (from rest for the first, beginning at 0 s) by an [`unhurried_s`] movement in the time
+//!   there is; with a seed, a seeded draw among the reachable ones weighted toward better
+//!   scores; a slot with no reachable candidate is dropped.
 //!
 //! Rank mode compares normalised values on a grid of [`RANK_LEVELS`] steps (1/1023 of the
 //! database's 1st–99th percentile range), so that ranks come from per-query histograms instead
@@ -784,8 +785,27 @@ fn insert_bounded<T: Copy + PartialEq>(
     true
 }
 
-/// Time a first preparation may take at most when computing its transition speed, s.
-const FIRST_PREPARATION_S: f64 = 1.0;
+/// Fastest mean wrist speed of a movement between strokes (preparation, transition,
+/// retraction), m/s. Synthesis moves on a cubic (Hermite) profile whose peak is 1.5 × its mean,
+/// so these peak near 1.35 m/s: talking wrists stay mostly below 1.5 m/s
+/// (`shared/docs/talking-gestures.md`).
+pub const UNHURRIED_MEAN_M_S: f64 = 0.9;
+
+/// Shortest movement between strokes, s.
+pub const SHORTEST_MOVEMENT_S: f64 = 0.2;
+
+/// The slowest stroke speed a movement is held to, m/s: a near-still stroke would otherwise ask
+/// for seconds to cover a few centimetres.
+const SLOWEST_STROKE_M_S: f64 = 0.1;
+
+/// How long a movement of the wrists over `distance_m` takes next to a stroke of mean wrist
+/// speed `stroke_m_s` (the slower of the two strokes, for a transition between them): never
+/// faster on average than that stroke, nor than [`UNHURRIED_MEAN_M_S`], and at least
+/// [`SHORTEST_MOVEMENT_S`]. Preparations, transitions and retractions all take this long.
+pub fn unhurried_s(distance_m: f64, stroke_m_s: f64) -> f64 {
+    let speed = stroke_m_s.clamp(SLOWEST_STROKE_M_S, UNHURRIED_MEAN_M_S);
+    (distance_m / speed).max(SHORTEST_MOVEMENT_S)
+}
 
 /// What the per-slot planning reads of the table, beyond the search columns.
 #[derive(Debug, Clone, Copy)]
@@ -798,8 +818,8 @@ pub struct Table<'a> {
     pub wrists_m: &'a [[[[f64; 3]; 2]; 2]],
     /// The wrists in the rest pose, where the first preparation starts.
     pub rest_wrists_m: [[f64; 3]; 2],
-    /// The fastest feasible transition, m/s (the table's v_max).
-    pub v_max_m_s: f64,
+    /// Each stroke's mean wrist speed, m/s (its raw `velocity`).
+    pub speed_m_s: &'a [f32],
 }
 
 /// A request's matching settings.
@@ -845,6 +865,8 @@ pub struct DroppedSlot {
     pub pitch_peak_s: f64,
     /// The longest stroke there was room for (L_max), s.
     pub max_duration_s: f64,
+    /// When strokes fitted but none could be reached unhurried in time: the closest one's need.
+    pub closest: Option<TransitionNeed>,
 }
 
 /// The strokes of a request, in slot order, and the slots left without one.
@@ -899,32 +921,40 @@ pub fn plan(
         let from = previous.map_or(table.rest_wrists_m, |c| {
             table.wrists_m[c.gesture as usize][1]
         });
+        let speed_m_s = |g: u32| f64::from(table.speed_m_s[g as usize]);
         needs.clear();
         needs.extend(candidates.iter().map(|c| {
             let stroke = timing::place_stroke(slot.pitch_peak_s, duration_s(c.gesture));
-            let available = match previous {
-                Some(p) => stroke.start_s - p.stroke.end_s,
-                None => stroke.start_s.min(FIRST_PREPARATION_S),
-            };
-            TransitionNeed {
-                speed_m_s: transition_speed(
-                    &from,
-                    &table.wrists_m[c.gesture as usize][0],
-                    available,
+            // The first stroke's preparation starts from rest at 0 s at the earliest, so that
+            // the animation opens at rest.
+            let (available_s, slower_m_s) = match previous {
+                Some(p) => (
+                    stroke.start_s - p.stroke.end_s,
+                    speed_m_s(p.gesture).min(speed_m_s(c.gesture)),
                 ),
+                None => (stroke.start_s, speed_m_s(c.gesture)),
+            };
+            let distance_m = farthest_wrist_m(&from, &table.wrists_m[c.gesture as usize][0]);
+            TransitionNeed {
+                needed_s: unhurried_s(distance_m, slower_m_s),
+                available_s,
             }
         }));
         // Each slot draws with its own seed, so a take does not depend on the slots before it.
         let seed = settings
             .seed
             .map(|s| s ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let Some(choice) = choose(&needs, table.v_max_m_s, seed) else {
-            plan.dropped.push(DroppedSlot {
-                slot: k,
-                pitch_peak_s: slot.pitch_peak_s,
-                max_duration_s,
-            });
-            continue;
+        let choice = match choose(&needs, seed) {
+            Some(choice) if choice.feasible => choice,
+            unreachable => {
+                plan.dropped.push(DroppedSlot {
+                    slot: k,
+                    pitch_peak_s: slot.pitch_peak_s,
+                    max_duration_s,
+                    closest: unreachable.map(|c| needs[c.index]),
+                });
+                continue;
+            }
         };
         let candidate = candidates[choice.index];
         used[candidate.gesture as usize] = true;
@@ -943,8 +973,22 @@ pub fn plan(
 /// What the transition choice needs to know about one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TransitionNeed {
-    /// Wrist speed needed to reach the candidate's first pose in time, in m/s (the faster wrist).
-    pub speed_m_s: f64,
+    /// How long an [`unhurried_s`] movement to the candidate's first pose takes, s.
+    pub needed_s: f64,
+    /// The time there is for it: from the previous stroke's end (0 s for the first stroke) to
+    /// the candidate's start as it would be placed, s.
+    pub available_s: f64,
+}
+
+impl TransitionNeed {
+    fn feasible(&self) -> bool {
+        self.needed_s <= self.available_s
+    }
+
+    /// How far the movement would overrun the time there is, s (≤ 0 when feasible).
+    fn overrun_s(&self) -> f64 {
+        self.needed_s - self.available_s
+    }
 }
 
 /// The larger of the two wrists' (left, right) distances between two poses, m.
@@ -953,43 +997,29 @@ pub fn farthest_wrist_m(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2]) -> f64 {
     distance(a[0], b[0]).max(distance(a[1], b[1]))
 }
 
-/// The wrist speed needed to get from the previous pose to a candidate's start: the faster of the
-/// two wrists over `available_s` (body frame, metres).
-pub fn transition_speed(from: &[[f64; 3]; 2], to: &[[f64; 3]; 2], available_s: f64) -> f64 {
-    let farthest = farthest_wrist_m(from, to);
-    if farthest == 0.0 {
-        0.0
-    } else if available_s > 0.0 {
-        farthest / available_s
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// The chosen candidate's index into the candidate list, and whether its transition is feasible.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Choice {
     /// Index into the candidate list.
     pub index: usize,
-    /// Its transition needs no more than v_max.
+    /// Its movement fits the time there is.
     pub feasible: bool,
 }
 
 /// The transition choice over candidates (best first) with their needed speeds.
 ///
-/// Without a seed: the best-scored feasible candidate (speed ≤ `v_max_m_s`), or — when none is —
-/// the one needing the lowest speed. With a seed: a draw among the feasible candidates with
-/// weight 1/(1 + position), reproducible per seed. `None` for an empty list.
-pub fn choose(needs: &[TransitionNeed], v_max_m_s: f64, seed: Option<u64>) -> Option<Choice> {
+/// Without a seed: the best-scored feasible candidate (its movement fits its time), or — when
+/// none is — the one that would overrun least (`feasible: false`). With a seed: a draw among
+/// the feasible candidates with weight 1/(1 + position), reproducible per seed. `None` for an
+/// empty list.
+pub fn choose(needs: &[TransitionNeed], seed: Option<u64>) -> Option<Choice> {
     if needs.is_empty() {
         return None;
     }
-    let feasible: Vec<usize> = (0..needs.len())
-        .filter(|&i| needs[i].speed_m_s <= v_max_m_s)
-        .collect();
+    let feasible: Vec<usize> = (0..needs.len()).filter(|&i| needs[i].feasible()).collect();
     if feasible.is_empty() {
         let index = (0..needs.len())
-            .min_by(|&a, &b| needs[a].speed_m_s.total_cmp(&needs[b].speed_m_s))
+            .min_by(|&a, &b| needs[a].overrun_s().total_cmp(&needs[b].overrun_s()))
             .unwrap_or(0);
         return Some(Choice {
             index,
@@ -1371,40 +1401,42 @@ mod tests {
 
     #[test]
     fn the_transition_choice_prefers_the_best_feasible_candidate() {
-        let needs = [
-            TransitionNeed { speed_m_s: 3.0 },
-            TransitionNeed { speed_m_s: 0.8 },
-            TransitionNeed { speed_m_s: 0.5 },
-        ];
+        let need = |needed_s, available_s| TransitionNeed {
+            needed_s,
+            available_s,
+        };
+        let needs = [need(0.9, 0.3), need(0.5, 0.6), need(0.3, 0.6)];
         assert_eq!(
-            choose(&needs, 1.0, None),
+            choose(&needs, None),
             Some(Choice {
                 index: 1,
                 feasible: true
             })
         );
+        let tight = [need(0.9, 0.3), need(0.5, 0.2), need(0.4, 0.2)];
         assert_eq!(
-            choose(&needs, 0.1, None),
+            choose(&tight, None),
             Some(Choice {
                 index: 2,
                 feasible: false
             })
         );
-        assert_eq!(choose(&[], 1.0, None), None);
+        assert_eq!(choose(&[], None), None);
     }
 
     #[test]
     fn a_seeded_choice_is_reproducible_and_stays_feasible() {
         let needs: Vec<TransitionNeed> = (0..10)
             .map(|i| TransitionNeed {
-                speed_m_s: if i % 3 == 0 { 5.0 } else { 0.5 },
+                needed_s: if i % 3 == 0 { 2.0 } else { 0.4 },
+                available_s: 0.5,
             })
             .collect();
         let mut seen = std::collections::BTreeSet::new();
         for seed in 0..200u64 {
-            let a = choose(&needs, 1.0, Some(seed)).unwrap();
-            assert_eq!(Some(a), choose(&needs, 1.0, Some(seed)));
-            assert!(a.feasible && needs[a.index].speed_m_s <= 1.0);
+            let a = choose(&needs, Some(seed)).unwrap();
+            assert_eq!(Some(a), choose(&needs, Some(seed)));
+            assert!(a.feasible && needs[a.index].feasible());
             seen.insert(a.index);
         }
         assert!(
@@ -1414,11 +1446,13 @@ mod tests {
     }
 
     #[test]
-    fn transition_speed_takes_the_faster_wrist() {
+    fn the_farthest_wrist_sets_the_distance_and_movements_are_unhurried() {
         let from = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
         let to = [[0.3, 0.4, 0.0], [1.0, 0.0, 0.1]];
-        assert!((transition_speed(&from, &to, 0.5) - 1.0).abs() < 1e-12);
-        assert_eq!(transition_speed(&from, &from, 0.0), 0.0);
-        assert_eq!(transition_speed(&from, &to, 0.0), f64::INFINITY);
+        assert!((farthest_wrist_m(&from, &to) - 0.5).abs() < 1e-12);
+        // No faster than a slow stroke, nor than the cap next to a fast one, nor too short.
+        assert!((unhurried_s(0.5, 0.25) - 2.0).abs() < 1e-12);
+        assert!((unhurried_s(0.45, 3.0) - 0.45 / UNHURRIED_MEAN_M_S).abs() < 1e-12);
+        assert_eq!(unhurried_s(0.0, 1.0), SHORTEST_MOVEMENT_S);
     }
 }

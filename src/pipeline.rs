@@ -595,7 +595,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             rank_index: &self.rank_index,
             wrists_m: &self.wrists_m,
             rest_wrists_m: self.db.meta().rest_pose.wrists_m,
-            v_max_m_s: self.db.meta().v_max_m_s,
+            speed_m_s: self.db.raw(Parameter::Velocity),
         }
     }
 

@@ -227,14 +227,24 @@ impl Warning {
         }
     }
 
-    /// No stroke fits a slot.
+    /// No stroke fits a slot, or none can be reached at an unhurried speed.
     pub fn slot_dropped(dropped: &DroppedSlot) -> Self {
-        Self {
-            code: "slot_dropped",
-            message: format!(
+        let message = match dropped.closest {
+            None => format!(
                 "no stroke fits the slot at {:.2} s (at most {:.2} s of room)",
                 dropped.pitch_peak_s, dropped.max_duration_s
             ),
+            Some(need) => format!(
+                "no stroke can be reached unhurried for the slot at {:.2} s: the closest needs \
+                 {:.2} s to get there and {:.2} s are free",
+                dropped.pitch_peak_s,
+                need.needed_s,
+                need.available_s.max(0.0)
+            ),
+        };
+        Self {
+            code: "slot_dropped",
+            message,
         }
     }
 }
@@ -280,7 +290,13 @@ pub fn assemble<D: AsRef<[u8]>>(
                     from: phase.from,
                 },
                 stroke: phase.stroke.into(),
-                retraction: phase.retraction.map(Phase::from),
+                // A last retraction may run past the audio; the animation ends with the audio.
+                retraction: phase.retraction.map(|r| {
+                    Phase::from(Interval {
+                        end_s: r.end_s.min(header.audio.duration_s),
+                        ..r
+                    })
+                }),
                 predicted: ParameterValues::from_array(c.target, &known),
                 matched: Match {
                     gesture_id: c.gesture,

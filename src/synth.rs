@@ -17,7 +17,6 @@ use crate::db::{DbError, GestureDb, Metadata};
 use crate::matching::{self, PlannedStroke, Table};
 use crate::motion::euler::{euler_order, joint_quat, to_euler};
 use crate::motion::{Motion, MotionError};
-use crate::params::Parameter;
 use crate::timing::Interval;
 
 /// Where a preparation starts from.
@@ -48,14 +47,16 @@ pub enum SynthError {
     Motion(#[source] MotionError),
 }
 
-/// Shortest and longest preparation, s.
-pub const PREPARATION_S: (f64, f64) = (0.25, 1.0);
-
-/// Shortest and longest retraction, s.
-pub const RETRACTION_S: (f64, f64) = (0.3, 1.2);
-
-/// A retraction shorter than this is not worth starting: the arm holds instead.
+/// A retraction with less time than this before the audio ends is not started: the arm holds.
 const MIN_RETRACTION_S: f64 = 0.15;
+
+/// Longest still hold after a stroke when the hands go on to the next stroke without a rest
+/// (Kendon's post-stroke hold); the rest of the gap is a slow transition.
+pub const MAX_HOLD_S: f64 = 0.3;
+
+/// Least time the hands spend at rest between two gesture units, s: strokes closer than a
+/// retraction, this and a preparation stay in one unit.
+pub const MIN_REST_S: f64 = 0.6;
 
 /// What phase planning needs to know about one placed stroke.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -66,6 +67,9 @@ pub struct StrokeTiming {
     pub from_rest_m: f64,
     /// Distance from the stroke's last pose back to rest, m (the farther-moving wrist).
     pub to_rest_m: f64,
+    /// Distance from the previous stroke's last pose to this one's first, m (the farther-moving
+    /// wrist; unused for the first stroke).
+    pub from_previous_m: f64,
     /// The stroke's mean wrist speed, m/s.
     pub speed_m_s: f64,
 }
@@ -73,55 +77,53 @@ pub struct StrokeTiming {
 /// The movement phases around one stroke.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Phases {
-    /// The preparation before the stroke.
+    /// The preparation before the stroke (for a transition: the movement after the hold).
     pub preparation: Interval,
     /// Where the preparation starts from.
     pub from: PreparationFrom,
     /// The stroke itself.
     pub stroke: Interval,
-    /// The retraction after it, when there is one.
+    /// The retraction after it, when there is one (it may run past the audio's end).
     pub retraction: Option<Interval>,
 }
 
-/// Preparations, transitions and retractions for strokes in time order (non-overlapping),
-/// timed at stroke-matched speed. The first preparation may start before 0 s.
+/// Preparations, transitions and retractions for strokes in time order (non-overlapping), each
+/// an [`matching::unhurried_s`] movement: no faster than the stroke it leads to or comes from,
+/// nor than the cap. Strokes with room for a retraction, [`MIN_REST_S`] at rest and a
+/// preparation are separate gesture units; closer ones share one — the hands hold the last
+/// pose (at most [`MAX_HOLD_S`]) and move on to the next stroke without going to rest. The
+/// first preparation starts at 0 s at the earliest (`matching::plan` only places a first stroke
+/// that leaves it its time), so the animation opens at rest.
 pub fn plan_phases(strokes: &[StrokeTiming], audio_duration_s: f64) -> Vec<Phases> {
-    let need =
-        |distance: f64, speed: f64, (lo, hi): (f64, f64)| (distance / speed.max(0.2)).clamp(lo, hi);
+    let before = |s: &StrokeTiming, seconds: f64, earliest: f64| Interval {
+        start_s: (s.stroke.start_s - seconds).max(earliest),
+        end_s: s.stroke.start_s,
+    };
     let mut phases: Vec<Phases> = Vec::with_capacity(strokes.len());
     for (i, s) in strokes.iter().enumerate() {
-        let prep_need = need(s.from_rest_m, s.speed_m_s, PREPARATION_S);
+        let prepare_s = matching::unhurried_s(s.from_rest_m, s.speed_m_s);
         let (preparation, from) = match i.checked_sub(1).map(|j| (j, &strokes[j])) {
-            // A first stroke close to the start keeps its full preparation, begun before the
-            // audio: the animation then opens mid-preparation instead of jumping to the stroke.
-            None => (
-                Interval {
-                    start_s: s.stroke.start_s - prep_need,
-                    end_s: s.stroke.start_s,
-                },
-                PreparationFrom::Rest,
-            ),
+            None => (before(s, prepare_s, 0.0), PreparationFrom::Rest),
             Some((j, previous)) => {
                 let gap = s.stroke.start_s - previous.stroke.end_s;
-                let retract_need = need(previous.to_rest_m, previous.speed_m_s, RETRACTION_S);
-                if gap >= retract_need + prep_need {
+                let retract_s = matching::unhurried_s(previous.to_rest_m, previous.speed_m_s);
+                if gap >= retract_s + MIN_REST_S + prepare_s {
                     phases[j].retraction = Some(Interval {
                         start_s: previous.stroke.end_s,
-                        end_s: previous.stroke.end_s + retract_need,
+                        end_s: previous.stroke.end_s + retract_s,
                     });
                     (
-                        Interval {
-                            start_s: s.stroke.start_s - prep_need,
-                            end_s: s.stroke.start_s,
-                        },
+                        before(s, prepare_s, previous.stroke.end_s),
                         PreparationFrom::Rest,
                     )
                 } else {
+                    let transition_s = matching::unhurried_s(
+                        s.from_previous_m,
+                        previous.speed_m_s.min(s.speed_m_s),
+                    )
+                    .max(gap - MAX_HOLD_S);
                     (
-                        Interval {
-                            start_s: previous.stroke.end_s,
-                            end_s: s.stroke.start_s,
-                        },
+                        before(s, transition_s, previous.stroke.end_s),
                         PreparationFrom::Previous,
                     )
                 }
@@ -135,12 +137,11 @@ pub fn plan_phases(strokes: &[StrokeTiming], audio_duration_s: f64) -> Vec<Phase
         });
     }
     if let (Some(last), Some(s)) = (phases.last_mut(), strokes.last()) {
-        let end =
-            (s.stroke.end_s + need(s.to_rest_m, s.speed_m_s, RETRACTION_S)).min(audio_duration_s);
-        if end - s.stroke.end_s >= MIN_RETRACTION_S {
+        // The last retraction keeps its pace; the animation may end before it does.
+        if audio_duration_s - s.stroke.end_s >= MIN_RETRACTION_S {
             last.retraction = Some(Interval {
                 start_s: s.stroke.end_s,
-                end_s: end,
+                end_s: s.stroke.end_s + matching::unhurried_s(s.to_rest_m, s.speed_m_s),
             });
         }
     }
@@ -319,13 +320,18 @@ impl Animator {
         let rest = &table.rest_wrists_m;
         let timings: Vec<StrokeTiming> = strokes
             .iter()
-            .map(|c| {
+            .enumerate()
+            .map(|(i, c)| {
                 let [start, end] = &table.wrists_m[c.gesture as usize];
+                let previous_end = i
+                    .checked_sub(1)
+                    .map_or(rest, |p| &table.wrists_m[strokes[p].gesture as usize][1]);
                 StrokeTiming {
                     stroke: c.stroke,
                     from_rest_m: matching::farthest_wrist_m(rest, start),
                     to_rest_m: matching::farthest_wrist_m(end, rest),
-                    speed_m_s: f64::from(db.raw(Parameter::Velocity)[c.gesture as usize]),
+                    from_previous_m: matching::farthest_wrist_m(previous_end, start),
+                    speed_m_s: f64::from(table.speed_m_s[c.gesture as usize]),
                 }
             })
             .collect();
@@ -468,10 +474,10 @@ pub fn synthesize_into(
         while cursor < phases.len() && phase_end(&phases[cursor]) < t {
             cursor += 1;
         }
-        // The active gesture is the one whose span (preparation to retraction) holds t; between
-        // gestures the arms rest.
+        // The active gesture is the one whose span (preparation, or the hold before a
+        // transition, to retraction) holds t; between gesture units the arms rest.
         if let Some(g) = (cursor..phases.len())
-            .find(|&g| phases[g].preparation.start_s <= t)
+            .find(|&g| span_start(phases, g) <= t)
             .filter(|&g| t <= phase_end(&phases[g]))
         {
             arm_pose(rig, strokes, phases, g, t, pose);
@@ -481,6 +487,15 @@ pub fn synthesize_into(
 
 fn phase_end(p: &Phases) -> f64 {
     p.retraction.map_or(p.stroke.end_s, |r| r.end_s)
+}
+
+/// Where gesture `g` takes over the arms: its preparation, or — for a transition — the end of
+/// the previous stroke, the hold between them included.
+fn span_start(phases: &[Phases], g: usize) -> f64 {
+    match phases[g].from {
+        PreparationFrom::Previous if g > 0 => phases[g - 1].stroke.end_s,
+        _ => phases[g].preparation.start_s,
+    }
 }
 
 /// The arm joints of `pose` during gesture `g` at time `t`.
@@ -501,10 +516,13 @@ fn arm_pose(
                 PreparationFrom::Rest => (rest, DVec3::ZERO),
                 PreparationFrom::Previous => {
                     let previous = &strokes[g - 1];
-                    (
-                        previous.pose_at(previous.duration_s(), j),
-                        previous.end_velocity(j, false),
-                    )
+                    let last = previous.pose_at(previous.duration_s(), j);
+                    // Straight on from the stroke, or from stillness after a hold.
+                    if phase.preparation.start_s > phases[g - 1].stroke.end_s {
+                        (last, DVec3::ZERO)
+                    } else {
+                        (last, previous.end_velocity(j, false))
+                    }
                 }
             };
             hermite(
@@ -588,6 +606,7 @@ mod tests {
             },
             from_rest_m: 0.3,
             to_rest_m: 0.3,
+            from_previous_m: 0.3,
             speed_m_s: 0.6,
         }
     }
@@ -597,7 +616,7 @@ mod tests {
         let phases = plan_phases(&[timing(1.0, 1.6), timing(1.9, 2.5), timing(5.0, 5.6)], 8.0);
         assert_eq!(phases[0].from, PreparationFrom::Rest);
         assert!((phases[0].preparation.start_s - 0.5).abs() < 1e-12);
-        // 0.3 s gap < 0.5 + 0.5: a direct transition, and the first stroke has no retraction.
+        // 0.3 s gap < 0.5 + 0.6 + 0.5: a direct transition, the first stroke has no retraction.
         assert_eq!(phases[1].from, PreparationFrom::Previous);
         assert_eq!(phases[0].retraction, None);
         assert_eq!(phases[1].preparation.start_s, 1.6);
@@ -611,11 +630,31 @@ mod tests {
     }
 
     #[test]
-    fn the_last_retraction_is_cut_at_the_audio_end_or_dropped() {
+    fn the_last_retraction_keeps_its_pace_past_the_audio_end_or_is_dropped() {
         let phases = plan_phases(&[timing(1.0, 1.6)], 1.9);
-        assert_eq!(phases[0].retraction.unwrap().end_s, 1.9);
+        assert!((phases[0].retraction.unwrap().end_s - 2.1).abs() < 1e-12);
         let phases = plan_phases(&[timing(1.0, 1.6)], 1.65);
         assert_eq!(phases[0].retraction, None);
+    }
+
+    #[test]
+    fn close_strokes_share_a_unit_with_a_short_hold_and_nothing_hurries() {
+        // 1.0 s apart: too close for retraction + rest + preparation (1.6 s), so the hands hold
+        // 0.3 s and take the other 0.7 s to the next stroke.
+        let phases = plan_phases(&[timing(1.0, 1.6), timing(2.6, 3.0)], 8.0);
+        assert_eq!(phases[1].from, PreparationFrom::Previous);
+        assert_eq!(phases[0].retraction, None);
+        assert!((phases[1].preparation.start_s - (1.6 + MAX_HOLD_S)).abs() < 1e-12);
+        // A slow stroke gets a slow preparation and retraction (0.3 m at 0.2 m/s), and the first
+        // preparation never starts before the audio.
+        let slow = StrokeTiming {
+            speed_m_s: 0.2,
+            ..timing(1.0, 1.6)
+        };
+        let phases = plan_phases(&[slow], 8.0);
+        assert_eq!(phases[0].preparation.start_s, 0.0);
+        let r = phases[0].retraction.unwrap();
+        assert!((r.duration_s() - 1.5).abs() < 1e-12);
     }
 
     /// A one-joint rig whose stroke swings about Z at a constant angular velocity.

@@ -353,14 +353,17 @@ impl Move {
             &scale(&self.bulge, 4.0 * s * (1.0 - s)),
         );
         if let Some((r, turns, e1, e2)) = self.roll {
-            let phase = std::f64::consts::TAU * turns * s;
-            wrist = add(
-                &wrist,
-                &add(
+            let offset = |s: f64| {
+                let phase = std::f64::consts::TAU * turns * s;
+                add(
                     &scale(&e1, r * phase.sin()),
                     &scale(&e2, r * (1.0 - phase.cos())),
-                ),
-            );
+                )
+            };
+            // A roll of a half-integer number of turns ends 2r off the path; taking that off
+            // progressively lands the move on `to`, where the next one starts. (Without this,
+            // 1.5 and 2.5 turns left a 15 cm jump in one frame, 4.65 m/s at seed 7.)
+            wrist = add(&wrist, &sub(&offset(s), &scale(&offset(1.0), s)));
         }
         ArmPose {
             wrist,
@@ -731,13 +734,14 @@ impl Timeline {
                 .unwrap_or(1.0);
             let targets =
                 std::array::from_fn(|a| g.arms[a].as_ref().and_then(|p| p.moves.get(k).copied()));
-            // Shares are rounded to frames; the last move takes what is left.
+            // Only the stroke's ends sit on whole frames; the moves inside keep their planned
+            // shares exactly.
             let seconds = if k + 1 == steps {
                 stroke_t0 + stroke_s - self.end_s
             } else {
-                frames(share * stroke_s)
+                share * stroke_s
             };
-            self.segment(seconds.max(1.0 / fps), targets);
+            self.segment(seconds, targets);
         }
         let end = (self.end_s * fps).round() as usize;
         self.bumps.push((
@@ -892,7 +896,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "open bug: some frames reach 4.65 m/s wrist speed (seed 7), above the 2.4 m/s plan cap; the hand-height half passes"]
     fn no_hand_rises_above_the_shoulders_and_speeds_stay_capped() {
         let (rig, roles, space) = standard();
         let g = small(60, 7);

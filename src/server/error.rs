@@ -436,6 +436,10 @@ mod tests {
                 found: "a".into(),
                 known: "b".into(),
             }),
+            ApiError::Pipeline(PipelineError::UnknownLabel {
+                found: "a".into(),
+                known: "b".into(),
+            }),
             ApiError::Pipeline(PipelineError::Internal {
                 context: "x",
                 source: "y".into(),

@@ -132,10 +132,30 @@ fn the_animation_covers_the_audio_and_the_schedule_is_consistent() {
     assert_eq!(schedule.model.kind, "prior");
     let json = serde_json::to_string(&schedule).unwrap();
     assert!(!json.contains("null"));
+    // The default database has fingers: hand_opening is predicted, matched and animated.
     assert!(
-        !json.contains("hand_opening"),
-        "the default database has no fingers"
+        schedule
+            .database
+            .parameters
+            .iter()
+            .any(|p| p == "hand_opening"),
+        "{:?}",
+        schedule.database.parameters
     );
+    assert!(schedule.gestures.iter().all(|g| g.predicted.hand_opening.is_some()
+        && g.matched.raw.hand_opening.is_some()));
+    let skeleton = motion.skeleton();
+    let finger = skeleton
+        .joints()
+        .iter()
+        .position(|j| j.name.contains("Index1"))
+        .expect("the standard rig has index fingers");
+    let first = skeleton.first_channel(finger);
+    let channels = skeleton.joints()[finger].channels.len();
+    let moved = (1..motion.frames()).any(|f| {
+        (0..channels).any(|c| (motion.frame(f)[first + c] - motion.frame(0)[first + c]).abs() > 1.0)
+    });
+    assert!(moved, "the finger channels never move: hand_opening is not animated");
     // Written as BVH and read back: same joints, frames and frame time.
     let text = bvh::write(&motion).unwrap();
     let back = bvh::parse_str(&text).unwrap();
