@@ -31,6 +31,7 @@ use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::db::NO_LABEL;
 use crate::params::WEIGHTS;
 use crate::timing::{self, GestureSlot, Interval};
 
@@ -217,7 +218,19 @@ pub struct RankIndex {
     prefix_counts: Vec<[u32; RANK_LEVELS]>,
     /// The distinct known weights of the strokes, ascending.
     known_weights: Vec<usize>,
+    /// Per label id, the index of that label's strokes alone (same parameter slots and known
+    /// weights as this one), so that a label-filtered query counts and scores only its labels'
+    /// strokes, from stored prefixes; empty in a part, and when there are more than
+    /// [`MAX_PARTS`] labels.
+    by_label: Vec<RankIndex>,
+    /// The same per speaker id.
+    by_speaker: Vec<RankIndex>,
 }
+
+/// A table with more distinct labels (or speakers) than this gets no per-label (per-speaker)
+/// parts: their filters take the stroke-by-stroke path. Each part costs at least two stored
+/// boundaries (40 kB).
+const MAX_PARTS: usize = 256;
 
 /// Blocks are at least this long, so that small tables keep few cumulative counts.
 const MIN_BLOCK_LEN: usize = 2048;
@@ -236,6 +249,42 @@ impl RankIndex {
     }
 
     fn with_block_len(table: &StrokeColumns<'_>, block_len: usize) -> Self {
+        let mut index = Self::part(table, |_| true, None, block_len);
+        let parts = |ids: &[u32]| -> Vec<u32> {
+            let count = ids
+                .iter()
+                .filter(|&&id| id != NO_LABEL)
+                .map(|&id| id as usize + 1)
+                .max()
+                .unwrap_or(0);
+            if count <= MAX_PARTS {
+                (0..count as u32).collect()
+            } else {
+                Vec::new()
+            }
+        };
+        let whole = (index.parameters.clone(), index.known_weights.clone());
+        let part_of = |keep: &dyn Fn(usize) -> bool| Self::part(table, keep, Some(&whole), block_len);
+        index.by_label = parts(table.label)
+            .into_iter()
+            .map(|l| part_of(&|g| table.label[g] == l))
+            .collect();
+        index.by_speaker = parts(table.speaker)
+            .into_iter()
+            .map(|sp| part_of(&|g| table.speaker[g] == sp))
+            .collect();
+        index
+    }
+
+    /// The index of the rows `keep` accepts; a part of a whole index takes the whole's
+    /// parameter slots and known weights, so that their counts add up and their strokes score
+    /// against the same tables.
+    fn part(
+        table: &StrokeColumns<'_>,
+        keep: impl Fn(usize) -> bool,
+        whole: Option<&(Vec<usize>, Vec<usize>)>,
+        block_len: usize,
+    ) -> Self {
         let total_weight: u32 = WEIGHTS_X10.iter().sum();
         assert!(
             table.len() <= (u32::MAX / total_weight) as usize,
@@ -253,15 +302,20 @@ impl RankIndex {
         };
         let mut order: Vec<usize> = (0..table.len())
             .filter(|&g| {
-                !table.duration_s[g].is_nan() && (0..5).any(|p| level_of(p, g) != UNKNOWN_LEVEL)
+                keep(g)
+                    && !table.duration_s[g].is_nan()
+                    && (0..5).any(|p| level_of(p, g) != UNKNOWN_LEVEL)
             })
             .collect();
         // Stable: equal durations keep row order (not needed for the result, which orders ties
         // by row anyway, but it keeps the index reproducible).
         order.sort_by(|&a, &b| table.duration_s[a].total_cmp(&table.duration_s[b]));
-        let parameters: Vec<usize> = (0..5)
-            .filter(|&p| order.iter().any(|&g| level_of(p, g) != UNKNOWN_LEVEL))
-            .collect();
+        let parameters: Vec<usize> = match whole {
+            Some((parameters, _)) => parameters.clone(),
+            None => (0..5)
+                .filter(|&p| order.iter().any(|&g| level_of(p, g) != UNKNOWN_LEVEL))
+                .collect(),
+        };
         let strokes: Vec<PackedStroke> = order
             .iter()
             .map(|&g| {
@@ -288,9 +342,15 @@ impl RankIndex {
             }
         }
 
-        let mut known_weights: Vec<usize> = strokes.iter().map(|s| s.known_weight()).collect();
-        known_weights.sort_unstable();
-        known_weights.dedup();
+        let known_weights = match whole {
+            Some((_, known_weights)) => known_weights.clone(),
+            None => {
+                let mut known: Vec<usize> = strokes.iter().map(|s| s.known_weight()).collect();
+                known.sort_unstable();
+                known.dedup();
+                known
+            }
+        };
         Self {
             table_len: table.len(),
             durations_s: order.iter().map(|&g| table.duration_s[g]).collect(),
@@ -302,6 +362,8 @@ impl RankIndex {
             block_len,
             prefix_counts,
             known_weights,
+            by_label: Vec::new(),
+            by_speaker: Vec::new(),
         }
     }
 
@@ -321,6 +383,14 @@ impl RankIndex {
     /// Sets `histograms` to the level counts of the positions in `range` (bins from
     /// [`UNKNOWN_LEVEL`] up are left as they are: nothing reads them).
     fn count_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
+        for histogram in histograms.iter_mut() {
+            histogram[..RANK_LEVELS].fill(0);
+        }
+        self.add_range(range, histograms);
+    }
+
+    /// Adds the level counts of the positions in `range` to `histograms`.
+    fn add_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
         // counts(range) = prefix(end) − prefix(start); each prefix is the nearest stored
         // boundary's counts corrected by the strokes between that boundary and the position.
         // Wrapping arithmetic: the intermediate sums may go below zero, the result cannot.
@@ -332,7 +402,7 @@ impl RankIndex {
             let plus = &self.prefix_counts[upper * 5 + p];
             let minus = &self.prefix_counts[lower * 5 + p];
             for ((h, &a), &b) in histogram.iter_mut().zip(plus).zip(minus) {
-                *h = a.wrapping_sub(b);
+                *h = h.wrapping_add(a.wrapping_sub(b));
             }
         }
         self.count_between(self.boundary_position(upper), range.end, 1, histograms);
@@ -458,11 +528,42 @@ impl Matcher {
     fn rank_candidates(&mut self, index: &RankIndex, query: &Query<'_>, out: &mut Vec<Candidate>) {
         let range = index.duration_range(query.max_duration_s);
         // No-repeat filters nothing when nothing is used.
-        let only_duration = query.speaker.is_none()
-            && query.labels.is_none()
-            && (!query.no_repeat || query.used.is_empty());
+        let repeats_filtered = query.no_repeat && !query.used.is_empty();
+        let only_duration =
+            query.speaker.is_none() && query.labels.is_none() && !repeats_filtered;
         self.best.clear();
-        if only_duration {
+        if let Some((parts, allowed)) = (!repeats_filtered)
+            .then(|| filter_parts(index, query))
+            .flatten()
+        {
+            // One label's or one speaker's strokes are each a part with stored prefixes: their
+            // counts add up, and each part's range is scored in one sequential pass.
+            let chosen = || {
+                parts.iter().enumerate().filter_map(move |(id, part)| {
+                    allowed
+                        .is_none_or(|a| a.get(id).copied().unwrap_or(false))
+                        .then_some(part)
+                })
+            };
+            for histogram in self.histograms.iter_mut() {
+                histogram[..RANK_LEVELS].fill(0);
+            }
+            for part in chosen() {
+                part.add_range(part.duration_range(query.max_duration_s), &mut self.histograms);
+            }
+            self.rank_tables(index, query);
+            for stride in [SAMPLE_STRIDE, 1] {
+                for part in chosen() {
+                    let range = part.duration_range(query.max_duration_s);
+                    let strokes = range
+                        .clone()
+                        .zip(part.strokes[range].iter().copied())
+                        .step_by(stride);
+                    self.best
+                        .offer_all(&self.weighted_ranks, part, strokes, query.used);
+                }
+            }
+        } else if only_duration {
             // The filtered strokes are the range: counts from the stored prefixes, one
             // sequential scoring pass.
             index.count_range(range.clone(), &mut self.histograms);
@@ -517,7 +618,7 @@ impl Matcher {
                 .take(CANDIDATES)
                 .map(|s| Candidate {
                     gesture: s.row,
-                    score: self.reported_score(index, index.strokes[s.position as usize]),
+                    score: self.reported_score(index, s.stroke),
                     used: is_used(query.used, s.row as usize),
                 }),
         );
@@ -557,6 +658,26 @@ impl Matcher {
     }
 }
 
+/// The parts of `index` that hold exactly the strokes a label or a speaker filter (not both)
+/// lets through, when the index has them: the parts, and which of them the filter allows (all,
+/// for a speaker's one part).
+fn filter_parts<'i, 'q>(
+    index: &'i RankIndex,
+    query: &Query<'q>,
+) -> Option<(&'i [RankIndex], Option<&'q [bool]>)> {
+    match (query.speaker, query.labels) {
+        (Some(speaker), None) => index
+            .by_speaker
+            .get(speaker as usize)
+            .map(|part| (std::slice::from_ref(part), None)),
+        // Label ids past the parts have no strokes.
+        (None, Some(labels)) if !index.by_label.is_empty() => {
+            Some((index.by_label.as_slice(), Some(labels)))
+        }
+        _ => None,
+    }
+}
+
 /// Whether a stroke of label id `label` passes the label filter.
 fn label_allowed(labels: Option<&[bool]>, label: u32) -> bool {
     labels.is_none_or(|allowed| allowed.get(label as usize).copied().unwrap_or(false))
@@ -574,8 +695,8 @@ struct RankedStroke {
     /// `Σ_known w10_p`: the score is proportional to `weighted_rank_sum / known_weight`.
     known_weight: u32,
     row: u32,
-    /// Position in the [`RankIndex`].
-    position: u32,
+    /// Its levels, for the reported score.
+    stroke: PackedStroke,
 }
 
 impl RankedStroke {
@@ -653,7 +774,7 @@ impl BestStrokes {
                         weighted_rank_sum: sum,
                         known_weight: known_weight as u32,
                         row: index.rows[position],
-                        position: position as u32,
+                        stroke,
                     },
                     used,
                     &index.known_weights,

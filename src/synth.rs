@@ -471,22 +471,29 @@ pub fn synthesize_into(
             );
             pose[joint] = rig.rest[joint] * DQuat::from_scaled_axis(axis);
         }
-        while cursor < phases.len() && phase_end(&phases[cursor]) < t {
+        while cursor < phases.len() && span_end(phases, cursor) < t {
             cursor += 1;
         }
         // The active gesture is the one whose span (preparation, or the hold before a
         // transition, to retraction) holds t; between gesture units the arms rest.
         if let Some(g) = (cursor..phases.len())
             .find(|&g| span_start(phases, g) <= t)
-            .filter(|&g| t <= phase_end(&phases[g]))
+            .filter(|&g| t <= span_end(phases, g))
         {
             arm_pose(rig, strokes, phases, g, t, pose);
         }
     }
 }
 
-fn phase_end(p: &Phases) -> f64 {
-    p.retraction.map_or(p.stroke.end_s, |r| r.end_s)
+/// Where gesture `g` hands the arms back: the end of its retraction; without one, the end of
+/// its stroke when the next gesture goes on from there, and never for the last gesture (the
+/// audio ends too soon for a retraction: the arms hold its last pose).
+fn span_end(phases: &[Phases], g: usize) -> f64 {
+    match phases[g].retraction {
+        Some(r) => r.end_s,
+        None if g + 1 == phases.len() => f64::INFINITY,
+        None => phases[g].stroke.end_s,
+    }
 }
 
 /// Where gesture `g` takes over the arms: its preparation, or — for a transition — the end of
@@ -721,6 +728,22 @@ mod tests {
         // Inside a stroke the source motion plays unchanged.
         let k = (1.3 * fps) as usize;
         assert!((angles[k] - (40.0 + 60.0 * 0.3)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn without_time_to_retract_the_arms_hold_the_last_pose_to_the_end() {
+        let rig = Rig {
+            rest: vec![DQuat::IDENTITY],
+            arm_joints: vec![0],
+            sway_joints: vec![],
+        };
+        let phases = plan_phases(&[timing(1.0, 1.6)], 1.7);
+        assert_eq!(phases[0].retraction, None);
+        let strokes = vec![swing(40.0, 60.0, 0.6, 30.0)];
+        let frames = synthesize(&rig, &strokes, &phases, 30.0, 51, &Sway::default());
+        for q in &frames[48..] {
+            assert!((angle_z(*q) - 76.0).abs() < 1e-6, "{}", angle_z(*q));
+        }
     }
 
     #[test]
