@@ -41,9 +41,9 @@ fn table(n: usize) -> Table {
 
 fn query(c: &mut Criterion) {
     let mut group = c.benchmark_group("rank_query");
-    // The speaker filter (every stroke is speaker 0, so the result is the same) takes the path
-    // that filters stroke by stroke instead of counting from the index's stored prefixes.
-    // The label filter keeps two of the six labels (a third of the strokes), as `labels=beat,palm_up`.
+    // The speaker filter (every stroke is speaker 0, so the result is the same) and the label
+    // filter (two of the six labels, a third of the strokes, as `labels=beat,palm_up`) count
+    // and score the index's per-speaker and per-label parts.
     let cases: [(usize, Option<u32>, Option<Vec<bool>>); 4] = [
         (23_700, None, None),
         (1_000_000, None, None),

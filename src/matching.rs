@@ -21,8 +21,11 @@
 //! keeps the strokes in duration order with cumulative level counts every few thousand strokes:
 //! a query's histograms cost a few block differences, each parameter's weighted ranks
 //! (w_p · rank_p, weights × 10 so that scores are exact integers) become a table, and scoring a
-//! stroke is five look-ups and a comparison with the current tenth-best score. No allocation per
-//! query. Scores are ordered exactly — Σ w10_p · rank_p over Σ_known w10_p, cross-multiplied — so
+//! stroke is five look-ups and a comparison with the current tenth-best score. The index also
+//! holds one such part per label and per speaker, so that a label or a speaker filter sums its
+//! parts' counts and scores only their strokes instead of filtering stroke by stroke (a speaker
+//! and labels together, or no-repeat with strokes used, take that stroke-by-stroke path). No
+//! allocation per query. Scores are ordered exactly — Σ w10_p · rank_p over Σ_known w10_p, cross-multiplied — so
 //! mathematically equal scores order by row; the reported score is the f64 value of the formula.
 
 use std::ops::Range;
@@ -380,6 +383,12 @@ impl RankIndex {
         start..end.max(start)
     }
 
+    /// The positions passing the duration filter with their levels, in order.
+    fn scan(&self, max_duration_s: f64) -> impl Iterator<Item = (usize, PackedStroke)> + '_ {
+        let range = self.duration_range(max_duration_s);
+        range.clone().zip(self.strokes[range].iter().copied())
+    }
+
     /// Sets `histograms` to the level counts of the positions in `range` (bins from
     /// [`UNKNOWN_LEVEL`] up are left as they are: nothing reads them).
     fn count_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
@@ -552,16 +561,15 @@ impl Matcher {
                 part.add_range(part.duration_range(query.max_duration_s), &mut self.histograms);
             }
             self.rank_tables(index, query);
-            for stride in [SAMPLE_STRIDE, 1] {
-                for part in chosen() {
-                    let range = part.duration_range(query.max_duration_s);
-                    let strokes = range
-                        .clone()
-                        .zip(part.strokes[range].iter().copied())
-                        .step_by(stride);
-                    self.best
-                        .offer_all(&self.weighted_ranks, part, strokes, query.used);
-                }
+            let max_s = query.max_duration_s;
+            for part in chosen() {
+                let sample = part.scan(max_s).step_by(SAMPLE_STRIDE);
+                self.best
+                    .offer_all(&self.weighted_ranks, part, sample, query.used);
+            }
+            for part in chosen() {
+                self.best
+                    .offer_all(&self.weighted_ranks, part, part.scan(max_s), query.used);
             }
         } else if only_duration {
             // The filtered strokes are the range: counts from the stored prefixes, one
