@@ -267,7 +267,8 @@ impl RankIndex {
             }
         };
         let whole = (index.parameters.clone(), index.known_weights.clone());
-        let part_of = |keep: &dyn Fn(usize) -> bool| Self::part(table, keep, Some(&whole), block_len);
+        let part_of =
+            |keep: &dyn Fn(usize) -> bool| Self::part(table, keep, Some(&whole), block_len);
         index.by_label = parts(table.label)
             .into_iter()
             .map(|l| part_of(&|g| table.label[g] == l))
@@ -538,8 +539,7 @@ impl Matcher {
         let range = index.duration_range(query.max_duration_s);
         // No-repeat filters nothing when nothing is used.
         let repeats_filtered = query.no_repeat && !query.used.is_empty();
-        let only_duration =
-            query.speaker.is_none() && query.labels.is_none() && !repeats_filtered;
+        let only_duration = query.speaker.is_none() && query.labels.is_none() && !repeats_filtered;
         self.best.clear();
         if let Some((parts, allowed)) = (!repeats_filtered)
             .then(|| filter_parts(index, query))
@@ -558,7 +558,10 @@ impl Matcher {
                 histogram[..RANK_LEVELS].fill(0);
             }
             for part in chosen() {
-                part.add_range(part.duration_range(query.max_duration_s), &mut self.histograms);
+                part.add_range(
+                    part.duration_range(query.max_duration_s),
+                    &mut self.histograms,
+                );
             }
             self.rank_tables(index, query);
             let max_s = query.max_duration_s;

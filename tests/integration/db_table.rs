@@ -415,7 +415,10 @@ mod cli {
                 "flip.egdb",
                 {
                     let mut b = bytes.clone();
-                    let motion = expressgesture::db::SECTIONS.iter().position(|s| *s == "motion").unwrap();
+                    let motion = expressgesture::db::SECTIONS
+                        .iter()
+                        .position(|s| *s == "motion")
+                        .unwrap();
                     let e = 64 + 32 * motion;
                     let motion_at = u64::from_le_bytes(b[e + 16..e + 24].try_into().unwrap());
                     b[motion_at as usize + 100] ^= 0x04;
@@ -428,7 +431,9 @@ mod cli {
                 {
                     let mut b = bytes.clone();
                     b[8..12].copy_from_slice(&9u32.to_le_bytes());
-                    let crc = expressgesture::db::format::header_crc(&b[..64 + 32 * expressgesture::db::SECTIONS.len()]);
+                    let crc = expressgesture::db::format::header_crc(
+                        &b[..64 + 32 * expressgesture::db::SECTIONS.len()],
+                    );
                     b[12..16].copy_from_slice(&crc.to_le_bytes());
                     b
                 },

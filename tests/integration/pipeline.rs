@@ -142,8 +142,12 @@ fn the_animation_covers_the_audio_and_the_schedule_is_consistent() {
         "{:?}",
         schedule.database.parameters
     );
-    assert!(schedule.gestures.iter().all(|g| g.predicted.hand_opening.is_some()
-        && g.matched.raw.hand_opening.is_some()));
+    assert!(
+        schedule
+            .gestures
+            .iter()
+            .all(|g| g.predicted.hand_opening.is_some() && g.matched.raw.hand_opening.is_some())
+    );
     let skeleton = motion.skeleton();
     let finger = skeleton
         .joints()
@@ -155,7 +159,10 @@ fn the_animation_covers_the_audio_and_the_schedule_is_consistent() {
     let moved = (1..motion.frames()).any(|f| {
         (0..channels).any(|c| (motion.frame(f)[first + c] - motion.frame(0)[first + c]).abs() > 1.0)
     });
-    assert!(moved, "the finger channels never move: hand_opening is not animated");
+    assert!(
+        moved,
+        "the finger channels never move: hand_opening is not animated"
+    );
     // Written as BVH and read back: same joints, frames and frame time.
     let text = bvh::write(&motion).unwrap();
     let back = bvh::parse_str(&text).unwrap();

@@ -69,16 +69,18 @@ static class ScheduleTests
         Check(s.fps == 30f, "fps 30");
         Check(Math.Abs(s.audio.duration_s - 9.6550625) < 1e-12, "audio.duration_s");
         Check(s.audio.sample_rate_hz == 22050, "audio.sample_rate_hz");
-        Check(string.Join(",", s.database.parameters) == "velocity,acceleration,size,swivel",
+        Check(string.Join(",", s.database.parameters) == "velocity,acceleration,size,swivel,hand_opening",
             "database.parameters, got " + string.Join(",", s.database.parameters));
-        Check(s.database.license.StartsWith("CC BY-NC 4.0"), "database.license");
+        Check(s.database.license.StartsWith("MIT OR Apache-2.0"), "database.license");
         Check(s.model.kind == "prior", "model.kind");
         Check(s.settings.match_mode == "rank" && !s.settings.no_repeat, "settings");
         Check(s.settings.speaker == "" && s.settings.seed == 0 && !s.settings.ScaleIsSet(),
             "absent optional settings read as defaults");
-        Check(s.gestures.Length == rawGestures.Count && s.gestures.Length == 6,
-            "6 gestures, got " + s.gestures.Length);
-        Check(s.warnings != null && s.warnings.Length == 0, "no warnings, an empty array");
+        Check(s.gestures.Length == rawGestures.Count && s.gestures.Length == 5,
+            "5 gestures, got " + s.gestures.Length);
+        // The first slot (0.18 s) leaves no time for an unhurried preparation from rest.
+        Check(s.warnings != null && s.warnings.Length == 1 && s.warnings[0].code == "slot_dropped",
+            "one slot_dropped warning");
 
         for (int i = 0; i < s.gestures.Length; i++)
         {
@@ -112,18 +114,20 @@ static class ScheduleTests
                     Check(got == expected, "gesture " + i + ": " + pair.name + "." + p + " " + got + " vs " + expected);
                 }
             }
-            Check(g.match.label == "", "gesture " + i + ": no label reads as empty");
+            Check(Array.IndexOf(new[] { "beat", "palm_up", "shaping", "sweep", "deictic", "cyclic" },
+                    g.match.label) >= 0, "gesture " + i + ": a procedural label, got " + g.match.label);
             Check(g.match.hand == "right" || g.match.hand == "left" || g.match.hand == "both",
                 "gesture " + i + ": match.hand");
             double v;
             Check(g.predicted.TryGet(s, "velocity", out v) && v == g.predicted.velocity,
                 "gesture " + i + ": predicted velocity is known");
-            Check(!g.predicted.TryGet(s, "hand_opening", out v) && v == 0,
-                "gesture " + i + ": hand_opening is unknown to this database");
+            Check(g.predicted.TryGet(s, "hand_opening", out v) && v == g.predicted.hand_opening,
+                "gesture " + i + ": hand_opening is known to this database");
         }
         Check(!s.gestures[1].retraction.present, "gesture 1 has no retraction");
         Check(s.gestures[2].preparation.from == "previous", "gesture 2 comes from the previous stroke");
         Check(s.gestures[0].preparation.from == "rest", "gesture 0 comes from rest");
+        Check(s.gestures[4].retraction.present, "the last gesture retracts");
     }
 
     static void LabelsAndKnownParameters()
