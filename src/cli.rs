@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
@@ -16,12 +17,15 @@ use crate::audio::{self, Clip, DecodeLimits};
 use crate::builtin::{BUILTIN, Source};
 use crate::csv_records::{Records, SyntaxError};
 use crate::gemaps::{self, FeatureSet, SampleRange};
-use crate::matching::MatchMode;
 use crate::motion;
 use crate::pipeline::{AnimationFormat, Engine, GenerateRequest, PipelineError};
 use crate::pitch::{PitchSettings, PitchTrack, PitchTracker};
 use crate::segment::{self, AutoStrokeSettings};
 use crate::timing::{self, PeakSettings};
+use crate::tuning::{
+    self, FPS, LABELS, MATCH_MODE, NO_REPEAT, PEAK_MIN_DISTANCE_S, PEAK_PROMINENCE, SCALES, SEED,
+    SPEAKER,
+};
 
 /// Speech audio in, co-speech gesture animation out.
 #[derive(Debug, Parser)]
@@ -184,12 +188,27 @@ struct PitchArgs {
 /// Peak-picking flags, shared by every command that times gestures.
 #[derive(Debug, Args)]
 pub struct PeakArgs {
-    /// Minimum prominence of a pitch peak, in Hz (≥ 0).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, value_parser = number(PEAK_PROMINENCE), help = PEAK_PROMINENCE.help(),
+          default_value_t = PEAK_PROMINENCE.default_number())]
     peak_prominence: f64,
-    /// Pitch peaks this close to a taller one are dropped, in seconds (0.1–10).
-    #[arg(long, default_value_t = 1.1)]
+    #[arg(long, value_parser = number(PEAK_MIN_DISTANCE_S), help = PEAK_MIN_DISTANCE_S.help(),
+          default_value_t = PEAK_MIN_DISTANCE_S.default_number())]
     peak_min_distance_s: f64,
+}
+
+/// A clap value parser for a number of the [`tuning`] table: its range, its error message.
+fn number(param: tuning::Param) -> impl TypedValueParser<Value = f64> {
+    move |raw: &str| param.number(raw).map_err(|e| e.to_string())
+}
+
+/// A clap value parser for a text of the [`tuning`] table: its rule, its error message.
+fn text(param: tuning::Param) -> impl TypedValueParser<Value = String> {
+    move |raw: &str| {
+        param
+            .parse(raw)
+            .map(|_| raw.to_owned())
+            .map_err(|e| e.to_string())
+    }
 }
 
 impl PeakArgs {
@@ -218,53 +237,44 @@ struct TimingArgs {
     output: Option<PathBuf>,
 }
 
-/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters).
+/// The tuning flags of `generate` (the HTTP service takes the same names as query parameters);
+/// ranges, defaults and help from [`tuning`].
 #[derive(Debug, Args)]
 pub struct TuningArgs {
     #[command(flatten)]
     peaks: PeakArgs,
-    /// How strokes are scored: weighted ranks (the paper's) or weighted distances.
-    #[arg(long, value_enum, default_value_t = MatchModeArg::Rank)]
-    match_mode: MatchModeArg,
-    /// Only strokes of this speaker of the database.
-    #[arg(long)]
+    #[arg(long, help = MATCH_MODE.help(), default_value = MATCH_MODE_DEFAULT,
+          value_parser = PossibleValuesParser::new(MATCH_MODE.words()))]
+    match_mode: String,
+    #[arg(long, help = SPEAKER.help(), value_parser = text(SPEAKER))]
     speaker: Option<String>,
-    /// Only strokes with one of these labels, comma-separated (e.g. `beat,palm_up`; `db
-    /// inspect` lists a database's labels).
-    #[arg(long, value_name = "LIST")]
+    #[arg(long, help = LABELS.help(), value_name = "LIST", value_parser = text(LABELS))]
     labels: Option<String>,
-    /// Multiplier of the predicted velocity before the search (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[0]), help = SCALES[0].help(),
+          default_value_t = SCALES[0].default_number())]
     scale_velocity: f64,
-    /// Multiplier of the predicted acceleration (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[1]), help = SCALES[1].help(),
+          default_value_t = SCALES[1].default_number())]
     scale_acceleration: f64,
-    /// Multiplier of the predicted size (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[2]), help = SCALES[2].help(),
+          default_value_t = SCALES[2].default_number())]
     scale_size: f64,
-    /// Multiplier of the predicted arm swivel (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[3]), help = SCALES[3].help(),
+          default_value_t = SCALES[3].default_number())]
     scale_swivel: f64,
-    /// Multiplier of the predicted hand opening (0–10).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, value_parser = number(SCALES[4]), help = SCALES[4].help(),
+          default_value_t = SCALES[4].default_number())]
     scale_hand_opening: f64,
-    /// Never use a stroke twice in one animation.
-    #[arg(long)]
+    #[arg(long, help = NO_REPEAT.help())]
     no_repeat: bool,
-    /// Frame rate of the animation (1–240); the database's by default.
-    #[arg(long)]
+    #[arg(long, value_parser = number(FPS), help = FPS.help())]
     fps: Option<f64>,
-    /// Seed for an alternative take (a seeded choice among feasible candidates).
-    #[arg(long)]
+    #[arg(long, help = SEED.help())]
     seed: Option<u64>,
 }
 
-/// `--match-mode` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum MatchModeArg {
-    Rank,
-    Distance,
-}
+/// `--match-mode`'s default, checked when compiling.
+const MATCH_MODE_DEFAULT: &str = MATCH_MODE.default_word();
 
 impl TuningArgs {
     /// The request these flags describe, validated.
@@ -275,10 +285,8 @@ impl TuningArgs {
         let request = GenerateRequest {
             peak_prominence: self.peaks.peak_prominence,
             peak_min_distance_s: self.peaks.peak_min_distance_s,
-            match_mode: match self.match_mode {
-                MatchModeArg::Rank => MatchMode::Rank,
-                MatchModeArg::Distance => MatchMode::Distance,
-            },
+            match_mode: (self.match_mode.parse())
+                .map_err(|()| Failure::Internal(anyhow::anyhow!("--match-mode word not mapped")))?,
             speaker: self.speaker.clone(),
             labels: match &self.labels {
                 None => None,
@@ -321,6 +329,12 @@ struct GenerateArgs {
     /// Also write the Schedule JSON here.
     #[arg(long)]
     schedule: Option<PathBuf>,
+    /// Write the animation on this character's skeleton instead of the standard rig: a BVH file
+    /// (its hierarchy, names, offsets and channel order are kept) or a GLB / glTF file (the
+    /// first skin's joints, names and hierarchy, as BVH with the bind pose as zero pose). BVH
+    /// output only.
+    #[arg(long, value_name = "FILE")]
+    rig: Option<PathBuf>,
     /// The gesture database file, or @builtin for the one compiled in.
     #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
     db: Source,
@@ -331,8 +345,29 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
+/// The character of `--rig FILE`, read and checked before any other work.
+fn read_character(path: &Path) -> Result<motion::character::Character, Failure> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("--rig {}: cannot read the file", path.display()))
+        .map_err(Failure::Input)?;
+    motion::character::Character::read(&bytes)
+        .with_context(|| format!("--rig {}", path.display()))
+        .map_err(Failure::Input)
+}
+
 fn generate(args: &GenerateArgs) -> Result<(), Failure> {
     let request = args.tuning.request(args.input.max_audio_s)?;
+    let format = args
+        .output
+        .as_deref()
+        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
+    if args.rig.is_some() && format != AnimationFormat::Bvh {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--rig writes BVH only; give -o a .bvh name (GLB output is on the standard rig)"
+        )));
+    }
+    // The user's rig first: a skeleton that cannot be retargeted fails before any work.
+    let character = args.rig.as_deref().map(read_character).transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),
@@ -360,13 +395,16 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         model_kind = schedule.model.kind.as_str(),
         "generated"
     );
-    let format = args
-        .output
-        .as_deref()
-        .map_or(AnimationFormat::Bvh, AnimationFormat::for_path);
-    let animation = engine
-        .render(&motion, &schedule, format)
-        .map_err(Failure::internal)?;
+    let animation = match &character {
+        // The user's skeleton as it is, channel order and all.
+        Some(character) => character
+            .write_bvh(&motion)
+            .map_err(Failure::internal)?
+            .into_bytes(),
+        None => engine
+            .render(&motion, &schedule, format)
+            .map_err(Failure::internal)?,
+    };
     // Both files are written before either is renamed into place: a failure leaves neither.
     let schedule_file = match &args.schedule {
         Some(path) => Some(Staged::new(path, &json_bytes(&schedule)?)?),

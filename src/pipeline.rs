@@ -1,7 +1,7 @@
 //! The whole pipeline, audio bytes → Schedule + animation, as one call that the command line
 //! and the HTTP service share (`docs/architecture.md` §1).
 //!
-//! [`GenerateRequest`] holds the tuning settings of §3 with their ranges; [`GestureService`] is
+//! [`GenerateRequest`] holds the tuning settings of §3, checked against [`tuning`]'s table; [`GestureService`] is
 //! what a front end needs from the engine; [`PipelineError`] says what was wrong with a request
 //! in terms a front end can map to its own status codes.
 
@@ -15,7 +15,9 @@ use crate::gemaps::{Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
-use crate::motion::{Motion, bvh};
+use crate::motion::character::Character;
+use crate::motion::retarget::{self, Retarget};
+use crate::motion::{BodySpace, JointMap, Motion, Unit, UpAxis, bvh, rig};
 use crate::params::Parameter;
 use crate::pitch::{PitchSettings, PitchTracker};
 use crate::schedule::{
@@ -23,6 +25,7 @@ use crate::schedule::{
 };
 use crate::synth::{Animator, SynthError};
 use crate::timing::{self, GestureSlot, Interval, PeakSettings};
+use crate::tuning;
 
 /// The tuning settings of one request (`docs/architecture.md` §3), with the documented defaults.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,14 +53,15 @@ pub struct GenerateRequest {
 }
 
 impl Default for GenerateRequest {
+    /// The defaults of the [`tuning`] table.
     fn default() -> Self {
         Self {
-            peak_prominence: 0.5,
-            peak_min_distance_s: 1.1,
-            match_mode: MatchMode::Rank,
+            peak_prominence: tuning::PEAK_PROMINENCE.default_number(),
+            peak_min_distance_s: tuning::PEAK_MIN_DISTANCE_S.default_number(),
+            match_mode: MatchMode::default(),
             speaker: None,
             labels: None,
-            scale: [1.0; 5],
+            scale: tuning::SCALES.map(|p| p.default_number()),
             no_repeat: false,
             fps: None,
             seed: None,
@@ -75,11 +79,11 @@ pub fn parse_labels(list: &str) -> Option<Vec<String>> {
 
 /// The names of the scale settings, in the parameters' order (`scale_velocity` …).
 pub const SCALE_NAMES: [&str; 5] = [
-    "scale_velocity",
-    "scale_acceleration",
-    "scale_size",
-    "scale_swivel",
-    "scale_hand_opening",
+    tuning::SCALES[0].name,
+    tuning::SCALES[1].name,
+    tuning::SCALES[2].name,
+    tuning::SCALES[3].name,
+    tuning::SCALES[4].name,
 ];
 
 impl GenerateRequest {
@@ -120,34 +124,34 @@ impl GenerateRequest {
     /// # Errors
     /// [`PipelineError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<(), PipelineError> {
-        // `hi` = f64::MAX: no upper bound but finiteness.
-        let check = |name: &'static str, value: f64, lo: f64, hi: f64| {
-            if value.is_finite() && (lo..=hi).contains(&value) {
-                return Ok(());
-            }
-            let range = match (lo, hi) {
-                (0.0, f64::MAX) => "a finite number ≥ 0".to_owned(),
-                (_, f64::MAX) => "a finite number > 0".to_owned(),
-                _ => format!("between {lo} and {hi}"),
-            };
-            Err(PipelineError::InvalidParameter {
-                name,
-                message: format!(
-                    "{name} must be {range}, got {}",
-                    crate::readable_number(value)
-                ),
-            })
-        };
-        check("peak_prominence", self.peak_prominence, 0.0, f64::MAX)?;
-        check("peak_min_distance_s", self.peak_min_distance_s, 0.1, 10.0)?;
-        for (name, &value) in SCALE_NAMES.iter().zip(&self.scale) {
-            check(name, value, 0.0, 10.0)?;
+        tuning::PEAK_PROMINENCE.check(self.peak_prominence)?;
+        tuning::PEAK_MIN_DISTANCE_S.check(self.peak_min_distance_s)?;
+        for (param, &value) in tuning::SCALES.iter().zip(&self.scale) {
+            param.check(value)?;
         }
         if let Some(fps) = self.fps {
-            check("fps", fps, MIN_FPS, MAX_FPS)?;
+            tuning::FPS.check(fps)?;
         }
-        check("max_audio_s", self.max_audio_s, f64::MIN_POSITIVE, f64::MAX)?;
+        // A server limit (`--max-audio-s`), not a tuning parameter.
+        if !(self.max_audio_s.is_finite() && self.max_audio_s > 0.0) {
+            return Err(PipelineError::InvalidParameter {
+                name: "max_audio_s",
+                message: format!(
+                    "max_audio_s must be a finite number > 0, got {}",
+                    crate::readable_number(self.max_audio_s)
+                ),
+            });
+        }
         Ok(())
+    }
+}
+
+impl From<tuning::Invalid> for PipelineError {
+    fn from(e: tuning::Invalid) -> Self {
+        Self::InvalidParameter {
+            name: e.name,
+            message: e.to_string(),
+        }
     }
 }
 
@@ -254,6 +258,19 @@ pub trait GestureService: Send + Sync + 'static {
         animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError>;
 
+    /// As [`generate`](Self::generate) with a BVH answer, the animation written on
+    /// `character`'s skeleton (its hierarchy, names, offsets and channel order) instead of the
+    /// standard rig.
+    ///
+    /// # Errors
+    /// As [`generate`](Self::generate).
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError>;
+
     /// What `db inspect --json` prints for the serving database.
     fn database_json(&self) -> serde_json::Value;
 
@@ -313,6 +330,9 @@ pub struct Engine<D: AsRef<[u8]>> {
     extractor: Extractor,
     tracker: PitchTracker,
     animator: Animator,
+    /// From the database's skeleton onto the standard rig, planned at load; `None` when the
+    /// database is on the standard rig already.
+    onto_standard_rig: Option<Retarget>,
     /// The table's parameters on the rank grid, computed once.
     rank_index: RankIndex,
     /// Each stroke's wrists at its first and last frame, widened once.
@@ -414,6 +434,8 @@ impl<D: AsRef<[u8]>> Engine<D> {
             message,
         };
         let animator = Animator::new(db.meta()).map_err(unanimatable)?;
+        let onto_standard_rig = plan_onto_standard_rig(db.meta())
+            .map_err(|e| unanimatable(format!("cannot retarget onto the standard rig: {e}")))?;
         // A table stored without motion (as the benchmarks build) can be searched, not animated.
         for id in 0..db.len() {
             let frames = db
@@ -454,6 +476,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             tracker: PitchTracker::new(ANALYSIS_RATE_HZ, PitchSettings::default())
                 .map_err(|e| model_error(format!("pitch tracker: {e}")))?,
             animator,
+            onto_standard_rig,
             lanes: Lanes::new(LaneSizes::all_cores())
                 .map_err(|source| LoadError::Threads { source })?,
         })
@@ -534,6 +557,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             let seed = request.seed.unwrap_or(0);
             (self.animator).animate(&self.db, &table, &plan.strokes, duration_s, fps, seed)
         })?;
+        let motion = info_span!("retarget").in_scope(|| self.on_standard_rig(motion))?;
         let header = self.header(clip, fps, request);
         let analysed = analysed_windows(&timing.slots, &windows);
         let warnings = timing.slots.is_empty().then(Warning::no_pitch_peaks);
@@ -552,6 +576,36 @@ impl<D: AsRef<[u8]>> Engine<D> {
             schedule.map_err(PipelineError::internal("schedule"))?,
             motion,
         ))
+    }
+
+    /// The request's settings checked, the audio decoded, then [`run`](Self::run).
+    fn decode_and_run(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+    ) -> Result<(Schedule, Motion), PipelineError>
+    where
+        D: Sync,
+    {
+        // Settings first, so a bad parameter is reported before the audio is decoded.
+        request.validate()?;
+        let clip = crate::audio::decode(
+            audio,
+            &DecodeLimits {
+                max_duration_s: request.max_audio_s,
+            },
+        )?;
+        self.run(&clip, request)
+    }
+
+    /// A motion on the database's skeleton, carried onto the standard rig.
+    fn on_standard_rig(&self, motion: Motion) -> Result<Motion, PipelineError> {
+        match &self.onto_standard_rig {
+            Some(plan) => plan
+                .apply(&motion)
+                .map_err(PipelineError::internal("retargeting")),
+            None => Ok(motion),
+        }
     }
 
     /// The speaker's id in the database, when the request names one.
@@ -631,11 +685,54 @@ impl<D: AsRef<[u8]>> Engine<D> {
                 .map(String::into_bytes)
                 .map_err(PipelineError::internal("BVH output")),
             AnimationFormat::Glb => {
-                crate::motion::glb::write(motion, &self.db.meta().space, schedule)
+                crate::motion::glb::write(motion, &self.output_space(), schedule)
                     .map_err(PipelineError::internal("GLB output"))
             }
         }
     }
+
+    /// The unit and up axis of the engine's output: the standard rig's (centimetres, Y up) when
+    /// the engine retargets onto it, else the database's own (it is on the standard rig).
+    fn output_space(&self) -> BodySpace {
+        match self.onto_standard_rig {
+            Some(_) => BodySpace {
+                unit: Unit::Cm,
+                unit_detected: false,
+                up: UpAxis::Y,
+            },
+            None => self.db.meta().space,
+        }
+    }
+}
+
+/// The retargeting from a database's skeleton onto the standard rig, its stored rest pose as
+/// the source's reference and its stored roles naming the joints; `None` for a database exactly
+/// on the standard rig: the same hierarchy, names, channels and offsets (the root's offset
+/// aside, which its position channels replace).
+fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>, String> {
+    let standard = rig::standard_rig();
+    let skeleton = &meta.skeleton;
+    let same = skeleton.same_topology(&standard)
+        && skeleton
+            .joints()
+            .iter()
+            .zip(standard.joints())
+            .all(|(a, b)| {
+                let positioned = a.channels.iter().filter(|c| !c.is_rotation()).count() == 3;
+                a.offset == b.offset || (a.parent.is_none() && positioned)
+            });
+    if same {
+        return Ok(None);
+    }
+    Retarget::plan(
+        skeleton,
+        &meta.rest_pose.values,
+        &JointMap::naming(&meta.roles, skeleton),
+        &standard,
+        &retarget::bind_pose(&standard),
+    )
+    .map(Some)
+    .map_err(|e| e.to_string())
 }
 
 /// Pitch peaks → slots, with the request's peak settings.
@@ -648,10 +745,7 @@ fn slots(
         prominence_hz: request.peak_prominence,
         min_distance_s: request.peak_min_distance_s,
     };
-    timing::slots(track, duration_s, &peaks).map_err(|e| PipelineError::InvalidParameter {
-        name: "peak_min_distance_s",
-        message: e.to_string(),
-    })
+    timing::slots(track, duration_s, &peaks).map_err(|e| e.0.into())
 }
 
 /// The samples whose features predict each slot. The windows start on the 10 ms frame grid so
@@ -686,8 +780,8 @@ fn columns_of<D: AsRef<[u8]>>(db: &GestureDb<D>) -> StrokeColumns<'_> {
 }
 
 /// The output frame rates a request may ask for, frames per second.
-const MIN_FPS: f64 = 1.0;
-const MAX_FPS: f64 = 240.0;
+const MIN_FPS: f64 = tuning::FPS.bounds().0;
+const MAX_FPS: f64 = tuning::FPS.bounds().1;
 
 /// A database's rate as an output rate: within 0.01 % of a whole number it is that number (BVH
 /// frame times are printed to a few digits, `0.0333333`, which should still mean 30 fps), and
@@ -720,15 +814,7 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         if !Lanes::on_a_lane() {
             return self.lanes.run(|| self.generate(audio, request, animation));
         }
-        // Settings first, so a bad parameter is reported before the audio is decoded.
-        request.validate()?;
-        let clip = crate::audio::decode(
-            audio,
-            &DecodeLimits {
-                max_duration_s: request.max_audio_s,
-            },
-        )?;
-        let (schedule, motion) = self.run(&clip, request)?;
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
         let animation = match animation {
             Some(format) => Some(self.render(&motion, &schedule, format)?),
             None => None,
@@ -747,6 +833,27 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         .unwrap_or_default()
     }
 
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError> {
+        if !Lanes::on_a_lane() {
+            return self
+                .lanes
+                .run(|| self.generate_on_character(audio, request, character));
+        }
+        let (schedule, motion) = self.decode_and_run(audio, request)?;
+        let animation = character
+            .write_bvh(&motion)
+            .map_err(PipelineError::internal("retargeting onto the character"))?;
+        Ok(Generated {
+            schedule,
+            animation: Some(animation.into_bytes()),
+        })
+    }
+
     fn gesture_json(&self, id: u32) -> Option<serde_json::Value> {
         let entry = self.db.gesture(id as usize).ok()?;
         serde_json::to_value(entry).ok()
@@ -754,7 +861,8 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
 
     fn gesture_bvh(&self, id: u32) -> Option<String> {
         let motion = self.db.stroke_as_motion(id as usize, false).ok()?;
-        self.lanes.run(|| bvh::write(&motion).ok())
+        self.lanes
+            .run(|| bvh::write(&self.on_standard_rig(motion).ok()?).ok())
     }
 
     fn model_json(&self) -> serde_json::Value {
@@ -767,5 +875,28 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
             "standardize": self.model.standardize,
             "training": self.model.training,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_database_on_the_standard_rig_skips_retargeting_and_any_other_is_carried_onto_it() {
+        let db = crate::db::open_source(&Source::BuiltIn).unwrap();
+        let standard = rig::standard_rig();
+        // The built-in database, whichever skeleton it is on, ends on the standard rig.
+        match plan_onto_standard_rig(db.meta()).unwrap() {
+            Some(plan) => assert_eq!(plan.target(), &standard),
+            None => assert!(db.meta().skeleton.same_topology(&standard)),
+        }
+        // The same metadata on the standard rig itself (its root offset moved, which the
+        // root's position channels carry) needs no plan.
+        let mut meta = db.meta().clone();
+        let mut joints = standard.joints().to_vec();
+        joints[0].offset = [0.0, 0.0, 0.0];
+        meta.skeleton = crate::motion::Skeleton::new(joints).unwrap();
+        assert!(plan_onto_standard_rig(&meta).unwrap().is_none());
     }
 }

@@ -376,3 +376,177 @@ fn db_inspect_and_verify_name_the_builtin_database() {
     let summary: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
     assert!(summary["id"].as_str().unwrap().starts_with("sha256:"));
 }
+
+#[test]
+fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let standard = dir.path().join("standard.bvh");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "-o",
+        standard.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let on_standard =
+        expressgesture::motion::bvh::parse(&std::fs::read(&standard).unwrap()).unwrap();
+    // The standard rig, its root's offset aside (the root's position channels carry it).
+    let standard_rig = expressgesture::motion::rig::standard_rig();
+    let written = on_standard.skeleton();
+    assert!(written.same_topology(&standard_rig));
+    for (a, b) in written.joints().iter().zip(standard_rig.joints()).skip(1) {
+        assert_eq!(a, b);
+    }
+    assert_eq!(written.joint_count(), 52);
+    // Every rotation channel at zero is the T-pose: Y up, arms horizontal along ±X, facing +Z.
+    let zero = expressgesture::motion::retarget::bind_pose(written);
+    let mut fk = expressgesture::motion::fk::ForwardKinematics::new(written);
+    let p = fk.pose(written, &zero).to_vec();
+    let at = |name: &str| p[written.find(name).unwrap()];
+    for (side, sign) in [("Left", 1.0), ("Right", -1.0)] {
+        let (shoulder, hand) = (at(&format!("{side}Arm")), at(&format!("{side}Hand")));
+        let arm = hand - shoulder;
+        assert!(arm.x * sign > 50.0, "{side} arm {arm}");
+        assert!(
+            arm.y.abs() < 0.5 && arm.z.abs() < 0.5,
+            "{side} arm not along X: {arm}"
+        );
+        let toe = at(&format!("{side}ToeBase")) - at(&format!("{side}Foot"));
+        assert!(
+            toe.z > 5.0 && toe.x.abs() < 0.5,
+            "{side} foot not facing +Z: {toe}"
+        );
+    }
+    let trunk = at("Head") - at("Hips");
+    assert!(
+        trunk.y > 50.0 && trunk.x.abs() < 0.5 && trunk.z.abs() < 5.0,
+        "trunk {trunk}"
+    );
+
+    // `generate --rig RIG -o OUT.bvh`, read back.
+    let on = |rig: &Path, name: &str| {
+        let out = dir.path().join(name);
+        let output = run(&[
+            "generate",
+            example_wav().to_str().unwrap(),
+            "--rig",
+            rig.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap()
+    };
+    let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
+    let rig = expressgesture::motion::bvh::parse(&std::fs::read(&rig_path).unwrap()).unwrap();
+    let on_rig = on(&rig_path, "cmu.bvh");
+    assert_eq!(on_rig.skeleton(), rig.skeleton());
+    assert_eq!(on_rig.frames(), on_standard.frames());
+
+    // A GLB character: BVH on its skin's joints, names and hierarchy.
+    let glb = write_temp(&dir, "unity.glb", &crate::helpers::unity_apose_glb());
+    let on_glb = on(&glb, "unity.bvh");
+    let names: Vec<&str> = on_glb
+        .skeleton()
+        .joints()
+        .iter()
+        .filter(|j| !j.end_site)
+        .map(|j| j.name.as_str())
+        .collect();
+    assert_eq!(names.len(), 52);
+    assert_eq!(names[0], "unity:Hips");
+    assert!(names.contains(&"unity:LeftUpperArm") && names.contains(&"unity:RightToes"));
+    assert_eq!(on_glb.frames(), on_standard.frames());
+}
+
+#[test]
+fn a_rig_without_arms_is_refused_naming_the_missing_role() {
+    let dir = tempfile::tempdir().unwrap();
+    let snake = write_temp(
+        &dir,
+        "snake.bvh",
+        b"HIERARCHY\nROOT Head\n{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\nJOINT Tail\n{\nOFFSET 0 0 -10\nCHANNELS 3 Zrotation Xrotation Yrotation\nEnd Site\n{\nOFFSET 0 0 -5\n}\n}\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0 0 0 0 0 0 0\n",
+    );
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        snake.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(
+        last.contains("--rig") && last.contains("left wrist"),
+        "{last}"
+    );
+}
+
+#[test]
+fn a_rig_with_glb_output_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");
+    let out = dir.path().join("cmu.glb");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--rig",
+        rig_path.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(last.contains("--rig writes BVH only"), "{last}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn labels_restrict_the_strokes_and_an_unknown_one_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let schedule = dir.path().join("s.json");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--labels",
+        "beat,palm_up",
+        "-o",
+        dir.path().join("o.bvh").to_str().unwrap(),
+        "--schedule",
+        schedule.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(0), "{output:?}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&schedule).unwrap()).unwrap();
+    let gestures = json["gestures"].as_array().unwrap();
+    assert!(!gestures.is_empty());
+    for g in gestures {
+        let label = g["match"]["label"].as_str().unwrap();
+        assert!(label == "beat" || label == "palm_up", "{label}");
+    }
+    assert_eq!(
+        json["settings"]["labels"],
+        serde_json::json!(["beat", "palm_up"])
+    );
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--labels",
+        "beat,wave",
+        "-o",
+        dir.path().join("x.bvh").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(
+        last.starts_with("error: ") && last.contains("\"wave\"") && last.contains("palm_up"),
+        "{last}"
+    );
+}

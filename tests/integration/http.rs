@@ -15,6 +15,7 @@ use std::sync::{Arc, Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use expressgesture::audio::{self, DecodeLimits};
+use expressgesture::motion::character::Character;
 use expressgesture::motion::{BodySpace, Unit, UpAxis};
 use expressgesture::pipeline::{
     AnimationFormat, GenerateRequest, Generated, GestureService, PipelineError,
@@ -25,10 +26,11 @@ use expressgesture::schedule::{
     Present, SCHEMA, Schedule, ScheduledGesture, Warning,
 };
 use expressgesture::segment::Hand;
-use expressgesture::server::negotiate::{GENERATE_PARAMS, ParamKind};
+use expressgesture::server::negotiate::GENERATE_PARAMS;
 use expressgesture::server::routes::ROUTES;
 use expressgesture::server::{AppState, ServeArgs, Settings};
 use expressgesture::timing::{self, PeakSettings};
+use expressgesture::tuning::Kind;
 use reqwest::StatusCode;
 use serde_json::Value;
 
@@ -265,6 +267,30 @@ impl GestureService for TestEngine {
         self.work(audio, request, animation)
     }
 
+    fn generate_on_character(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        character: &Character,
+    ) -> Result<Generated, PipelineError> {
+        let generated = self.generate(audio, request, None)?;
+        // The engine's output skeleton is the standard rig: its T-pose for every frame.
+        let fps = generated.schedule.fps;
+        let frames = (generated.schedule.audio.duration_s * fps).ceil() as usize + 1;
+        let pose = expressgesture::motion::rig::t_pose(1.0 / fps);
+        let values = pose.frame(0).repeat(frames);
+        let motion =
+            expressgesture::motion::Motion::new(pose.skeleton().clone(), 1.0 / fps, values)
+                .map_err(PipelineError::internal("test motion"))?;
+        let bvh = character
+            .write_bvh(&motion)
+            .map_err(PipelineError::internal("retargeting"))?;
+        Ok(Generated {
+            animation: Some(bvh.into_bytes()),
+            ..generated
+        })
+    }
+
     fn database_json(&self) -> Value {
         serde_json::json!({"gestures": GESTURES, "fps": FPS, "speakers": [SPEAKER]})
     }
@@ -290,7 +316,7 @@ impl GestureService for TestEngine {
 
 /// The service the end-to-end tests run against. To run them on the real engine, return it here
 /// (e.g. `Arc::new(Engine::load(db, model)?)`).
-fn engine() -> Arc<dyn GestureService> {
+pub(crate) fn engine() -> Arc<dyn GestureService> {
     TestEngine::new(Behaviour::Real)
 }
 
@@ -299,7 +325,7 @@ fn engine() -> Arc<dyn GestureService> {
 
 /// Mono 16-bit PCM WAV of `seconds` of a voiced, pitch-modulated harmonic signal: f0 moves
 /// 110–170 Hz with a 2.5 s period, so the pitch contour has a peak every 2.5 s.
-fn speech_like(seconds: f64, rate: u32, channels: u16) -> Vec<u8> {
+pub(crate) fn speech_like(seconds: f64, rate: u32, channels: u16) -> Vec<u8> {
     let n = (seconds * f64::from(rate)) as usize;
     let mut phase = 0.0f64;
     let mut samples = Vec::with_capacity(n);
@@ -1329,16 +1355,20 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
         .filter(|p| p["in"] == "query")
         .collect();
     let names: Vec<&str> = params.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    // The table of tuning parameters (and `format`): names, order, ranges and defaults.
     let parsed: Vec<&str> = GENERATE_PARAMS.iter().map(|p| p.name).collect();
     assert_eq!(names, parsed, "same parameters, same order");
-    for (doc_param, param) in params.iter().zip(GENERATE_PARAMS) {
+    for (doc_param, param) in params.iter().zip(GENERATE_PARAMS.iter()) {
         let schema = &doc_param["schema"];
         let name = param.name;
         match param.kind {
-            ParamKind::Number { min, max } => {
+            Kind::Number {
+                min, max, default, ..
+            } => {
                 assert_eq!(schema["type"], "number", "{name}");
                 assert_eq!(schema["minimum"].as_f64(), Some(min), "{name}");
                 assert_eq!(schema["maximum"].as_f64(), max, "{name}");
+                assert_eq!(schema["default"].as_f64(), default, "{name}");
                 // The engine's own validation agrees with the documented range.
                 let accepts = |v: f64| {
                     expressgesture::server::negotiate::generate_request(
@@ -1354,13 +1384,17 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
                     assert!(!accepts(max + 1e-9), "{name} above {max} accepted");
                 }
             }
-            ParamKind::U64 => {
+            Kind::U64 => {
                 assert_eq!(schema["type"], "integer");
                 assert_eq!(schema["minimum"], 0);
                 assert_eq!(schema["maximum"].as_u64(), Some(u64::MAX));
+                assert!(schema.get("default").is_none(), "{name}");
             }
-            ParamKind::Bool => assert_eq!(schema["type"], "boolean"),
-            ParamKind::Enum(words) => {
+            Kind::Bool => {
+                assert_eq!(schema["type"], "boolean");
+                assert_eq!(schema["default"], false, "{name}");
+            }
+            Kind::Enum { words, default } => {
                 let listed: Vec<&str> = schema["enum"]
                     .as_array()
                     .unwrap()
@@ -1368,8 +1402,9 @@ fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
                     .map(|v| v.as_str().unwrap())
                     .collect();
                 assert_eq!(listed, words, "{name}");
+                assert_eq!(schema["default"], default, "{name}");
             }
-            ParamKind::Text => {
+            Kind::Text => {
                 assert_eq!(schema["type"], "string");
                 assert_eq!(schema["minLength"], 1);
             }
