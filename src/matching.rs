@@ -11,8 +11,9 @@
 //! - **distance mode**: Σ_known w_p · |v_p − q_p|, renormalised the same way;
 //! - the best [`CANDIDATES`] scores, strokes already used in the request after every unused one;
 //! - the transition choice: the best-scored candidate reachable from the previous stroke's end
-//!   at a wrist speed ≤ v_max, else the one needing the least speed; with a seed, a seeded draw
-//!   among the reachable ones weighted toward better scores.
+//!   (from rest for the first, beginning at 0 s) by an [`unhurried_s`] movement in the time
+//!   there is; with a seed, a seeded draw among the reachable ones weighted toward better
+//!   scores; a slot with no reachable candidate is dropped.
 //!
 //! Rank mode compares normalised values on a grid of [`RANK_LEVELS`] steps (1/1023 of the
 //! database's 1st–99th percentile range), so that ranks come from per-query histograms instead
@@ -20,8 +21,11 @@
 //! keeps the strokes in duration order with cumulative level counts every few thousand strokes:
 //! a query's histograms cost a few block differences, each parameter's weighted ranks
 //! (w_p · rank_p, weights × 10 so that scores are exact integers) become a table, and scoring a
-//! stroke is five look-ups and a comparison with the current tenth-best score. No allocation per
-//! query. Scores are ordered exactly — Σ w10_p · rank_p over Σ_known w10_p, cross-multiplied — so
+//! stroke is five look-ups and a comparison with the current tenth-best score. The index also
+//! holds one such part per label and per speaker, so that a label or a speaker filter sums its
+//! parts' counts and scores only their strokes instead of filtering stroke by stroke (a speaker
+//! and labels together, or no-repeat with strokes used, take that stroke-by-stroke path). No
+//! allocation per query. Scores are ordered exactly — Σ w10_p · rank_p over Σ_known w10_p, cross-multiplied — so
 //! mathematically equal scores order by row; the reported score is the f64 value of the formula.
 
 use std::ops::Range;
@@ -30,6 +34,7 @@ use glam::DVec3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::db::NO_LABEL;
 use crate::params::WEIGHTS;
 use crate::timing::{self, GestureSlot, Interval};
 
@@ -75,6 +80,8 @@ pub struct StrokeColumns<'a> {
     pub duration_s: &'a [f32],
     /// Speaker id of each stroke.
     pub speaker: &'a [u32],
+    /// Label id of each stroke (`db::NO_LABEL` for none).
+    pub label: &'a [u32],
 }
 
 impl StrokeColumns<'_> {
@@ -98,6 +105,9 @@ pub struct Query<'a> {
     pub max_duration_s: f64,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<u32>,
+    /// Only strokes whose label id `l` has `labels[l]` set, when set (a stroke without a
+    /// label, or with an id past the slice, is filtered out).
+    pub labels: Option<&'a [bool]>,
     /// Strokes already used in this request (`used[g]`), or empty for none.
     pub used: &'a [bool],
     /// Never reuse a stroke: used strokes are filtered out instead of ranked last.
@@ -209,6 +219,8 @@ pub struct RankIndex {
     rows: Vec<u32>,
     /// Speaker of each position.
     speakers: Vec<u32>,
+    /// Label of each position.
+    labels: Vec<u32>,
     /// Grid levels and known weight of each position.
     strokes: Vec<PackedStroke>,
     /// The parameters some stroke knows, ascending: the slots of a [`PackedStroke`] and of the
@@ -222,7 +234,19 @@ pub struct RankIndex {
     prefix_counts: Vec<[u32; RANK_LEVELS]>,
     /// The distinct known weights of the strokes, ascending.
     known_weights: Vec<usize>,
+    /// Per label id, the index of that label's strokes alone (same parameter slots and known
+    /// weights as this one), so that a label-filtered query counts and scores only its labels'
+    /// strokes, from stored prefixes; empty in a part, and when there are more than
+    /// [`MAX_PARTS`] labels.
+    by_label: Vec<RankIndex>,
+    /// The same per speaker id.
+    by_speaker: Vec<RankIndex>,
 }
+
+/// A table with more distinct labels (or speakers) than this gets no per-label (per-speaker)
+/// parts: their filters take the stroke-by-stroke path. Each part costs at least two stored
+/// boundaries (40 kB).
+const MAX_PARTS: usize = 256;
 
 /// Blocks are at least this long, so that small tables keep few cumulative counts.
 const MIN_BLOCK_LEN: usize = 2048;
@@ -241,6 +265,43 @@ impl RankIndex {
     }
 
     fn with_block_len(table: &StrokeColumns<'_>, block_len: usize) -> Self {
+        let mut index = Self::part(table, |_| true, None, block_len);
+        let parts = |ids: &[u32]| -> Vec<u32> {
+            let count = ids
+                .iter()
+                .filter(|&&id| id != NO_LABEL)
+                .map(|&id| id as usize + 1)
+                .max()
+                .unwrap_or(0);
+            if count <= MAX_PARTS {
+                (0..count as u32).collect()
+            } else {
+                Vec::new()
+            }
+        };
+        let whole = (index.parameters.clone(), index.known_weights.clone());
+        let part_of =
+            |keep: &dyn Fn(usize) -> bool| Self::part(table, keep, Some(&whole), block_len);
+        index.by_label = parts(table.label)
+            .into_iter()
+            .map(|l| part_of(&|g| table.label[g] == l))
+            .collect();
+        index.by_speaker = parts(table.speaker)
+            .into_iter()
+            .map(|sp| part_of(&|g| table.speaker[g] == sp))
+            .collect();
+        index
+    }
+
+    /// The index of the rows `keep` accepts; a part of a whole index takes the whole's
+    /// parameter slots and known weights, so that their counts add up and their strokes score
+    /// against the same tables.
+    fn part(
+        table: &StrokeColumns<'_>,
+        keep: impl Fn(usize) -> bool,
+        whole: Option<&(Vec<usize>, Vec<usize>)>,
+        block_len: usize,
+    ) -> Self {
         let total_weight: u32 = WEIGHTS_X10.iter().sum();
         assert!(
             table.len() <= (u32::MAX / total_weight) as usize,
@@ -258,15 +319,20 @@ impl RankIndex {
         };
         let mut order: Vec<usize> = (0..table.len())
             .filter(|&g| {
-                !table.duration_s[g].is_nan() && (0..5).any(|p| level_of(p, g) != UNKNOWN_LEVEL)
+                keep(g)
+                    && !table.duration_s[g].is_nan()
+                    && (0..5).any(|p| level_of(p, g) != UNKNOWN_LEVEL)
             })
             .collect();
         // Stable: equal durations keep row order (not needed for the result, which orders ties
         // by row anyway, but it keeps the index reproducible).
         order.sort_by(|&a, &b| table.duration_s[a].total_cmp(&table.duration_s[b]));
-        let parameters: Vec<usize> = (0..5)
-            .filter(|&p| order.iter().any(|&g| level_of(p, g) != UNKNOWN_LEVEL))
-            .collect();
+        let parameters: Vec<usize> = match whole {
+            Some((parameters, _)) => parameters.clone(),
+            None => (0..5)
+                .filter(|&p| order.iter().any(|&g| level_of(p, g) != UNKNOWN_LEVEL))
+                .collect(),
+        };
         let strokes: Vec<PackedStroke> = order
             .iter()
             .map(|&g| {
@@ -293,19 +359,28 @@ impl RankIndex {
             }
         }
 
-        let mut known_weights: Vec<usize> = strokes.iter().map(|s| s.known_weight()).collect();
-        known_weights.sort_unstable();
-        known_weights.dedup();
+        let known_weights = match whole {
+            Some((_, known_weights)) => known_weights.clone(),
+            None => {
+                let mut known: Vec<usize> = strokes.iter().map(|s| s.known_weight()).collect();
+                known.sort_unstable();
+                known.dedup();
+                known
+            }
+        };
         Self {
             table_len: table.len(),
             durations_s: order.iter().map(|&g| table.duration_s[g]).collect(),
             rows: order.iter().map(|&g| g as u32).collect(),
             speakers: order.iter().map(|&g| table.speaker[g]).collect(),
+            labels: order.iter().map(|&g| table.label[g]).collect(),
             strokes,
             parameters,
             block_len,
             prefix_counts,
             known_weights,
+            by_label: Vec::new(),
+            by_speaker: Vec::new(),
         }
     }
 
@@ -322,9 +397,23 @@ impl RankIndex {
         start..end.max(start)
     }
 
+    /// The positions passing the duration filter with their levels, in order.
+    fn scan(&self, max_duration_s: f64) -> impl Iterator<Item = (usize, PackedStroke)> + '_ {
+        let range = self.duration_range(max_duration_s);
+        range.clone().zip(self.strokes[range].iter().copied())
+    }
+
     /// Sets `histograms` to the level counts of the positions in `range` (bins from
     /// [`UNKNOWN_LEVEL`] up are left as they are: nothing reads them).
     fn count_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
+        for histogram in histograms.iter_mut() {
+            histogram[..RANK_LEVELS].fill(0);
+        }
+        self.add_range(range, histograms);
+    }
+
+    /// Adds the level counts of the positions in `range` to `histograms`.
+    fn add_range(&self, range: Range<usize>, histograms: &mut [LevelTable; 5]) {
         // counts(range) = prefix(end) − prefix(start); each prefix is the nearest stored
         // boundary's counts corrected by the strokes between that boundary and the position.
         // Wrapping arithmetic: the intermediate sums may go below zero, the result cannot.
@@ -336,7 +425,7 @@ impl RankIndex {
             let plus = &self.prefix_counts[upper * 5 + p];
             let minus = &self.prefix_counts[lower * 5 + p];
             for ((h, &a), &b) in histogram.iter_mut().zip(plus).zip(minus) {
-                *h = a.wrapping_sub(b);
+                *h = h.wrapping_add(a.wrapping_sub(b));
             }
         }
         self.count_between(self.boundary_position(upper), range.end, 1, histograms);
@@ -462,9 +551,43 @@ impl Matcher {
     fn rank_candidates(&mut self, index: &RankIndex, query: &Query<'_>, out: &mut Vec<Candidate>) {
         let range = index.duration_range(query.max_duration_s);
         // No-repeat filters nothing when nothing is used.
-        let only_duration = query.speaker.is_none() && (!query.no_repeat || query.used.is_empty());
+        let repeats_filtered = query.no_repeat && !query.used.is_empty();
+        let only_duration = query.speaker.is_none() && query.labels.is_none() && !repeats_filtered;
         self.best.clear();
-        if only_duration {
+        if let Some((parts, allowed)) = (!repeats_filtered)
+            .then(|| filter_parts(index, query))
+            .flatten()
+        {
+            // One label's or one speaker's strokes are each a part with stored prefixes: their
+            // counts add up, and each part's range is scored in one sequential pass.
+            let chosen = || {
+                parts.iter().enumerate().filter_map(move |(id, part)| {
+                    allowed
+                        .is_none_or(|a| a.get(id).copied().unwrap_or(false))
+                        .then_some(part)
+                })
+            };
+            for histogram in self.histograms.iter_mut() {
+                histogram[..RANK_LEVELS].fill(0);
+            }
+            for part in chosen() {
+                part.add_range(
+                    part.duration_range(query.max_duration_s),
+                    &mut self.histograms,
+                );
+            }
+            self.rank_tables(index, query);
+            let max_s = query.max_duration_s;
+            for part in chosen() {
+                let sample = part.scan(max_s).step_by(SAMPLE_STRIDE);
+                self.best
+                    .offer_all(&self.weighted_ranks, part, sample, query.used);
+            }
+            for part in chosen() {
+                self.best
+                    .offer_all(&self.weighted_ranks, part, part.scan(max_s), query.used);
+            }
+        } else if only_duration {
             // The filtered strokes are the range: counts from the stored prefixes, one
             // sequential scoring pass.
             index.count_range(range.clone(), &mut self.histograms);
@@ -485,6 +608,7 @@ impl Matcher {
                 range
                     .filter(|&i| {
                         query.speaker.is_none_or(|s| index.speakers[i] == s)
+                            && label_allowed(query.labels, index.labels[i])
                             && !(query.no_repeat && is_used(query.used, index.rows[i] as usize))
                     })
                     .map(|i| i as u32),
@@ -518,7 +642,7 @@ impl Matcher {
                 .take(CANDIDATES)
                 .map(|s| Candidate {
                     gesture: s.row,
-                    score: self.reported_score(index, index.strokes[s.position as usize]),
+                    score: self.reported_score(index, s.stroke),
                     used: is_used(query.used, s.row as usize),
                 }),
         );
@@ -558,6 +682,31 @@ impl Matcher {
     }
 }
 
+/// The parts of `index` that hold exactly the strokes a label or a speaker filter (not both)
+/// lets through, when the index has them: the parts, and which of them the filter allows (all,
+/// for a speaker's one part).
+fn filter_parts<'i, 'q>(
+    index: &'i RankIndex,
+    query: &Query<'q>,
+) -> Option<(&'i [RankIndex], Option<&'q [bool]>)> {
+    match (query.speaker, query.labels) {
+        (Some(speaker), None) => index
+            .by_speaker
+            .get(speaker as usize)
+            .map(|part| (std::slice::from_ref(part), None)),
+        // Label ids past the parts have no strokes.
+        (None, Some(labels)) if !index.by_label.is_empty() => {
+            Some((index.by_label.as_slice(), Some(labels)))
+        }
+        _ => None,
+    }
+}
+
+/// Whether a stroke of label id `label` passes the label filter.
+fn label_allowed(labels: Option<&[bool]>, label: u32) -> bool {
+    labels.is_none_or(|allowed| allowed.get(label as usize).copied().unwrap_or(false))
+}
+
 fn is_used(used: &[bool], row: usize) -> bool {
     used.get(row).copied().unwrap_or(false)
 }
@@ -570,8 +719,8 @@ struct RankedStroke {
     /// `Σ_known w10_p`: the score is proportional to `weighted_rank_sum / known_weight`.
     known_weight: u32,
     row: u32,
-    /// Position in the [`RankIndex`].
-    position: u32,
+    /// Its levels, for the reported score.
+    stroke: PackedStroke,
 }
 
 impl RankedStroke {
@@ -649,7 +798,7 @@ impl BestStrokes {
                         weighted_rank_sum: sum,
                         known_weight: known_weight as u32,
                         row: index.rows[position],
-                        position: position as u32,
+                        stroke,
                     },
                     used,
                     &index.known_weights,
@@ -688,6 +837,7 @@ fn distance_candidates(table: &StrokeColumns<'_>, query: &Query<'_>, out: &mut V
         let duration = f64::from(table.duration_s[g]);
         if !(duration >= MIN_STROKE_S && duration <= query.max_duration_s)
             || query.speaker.is_some_and(|s| table.speaker[g] != s)
+            || !label_allowed(query.labels, table.label[g])
             || (query.no_repeat && is_used(query.used, g))
         {
             continue;
@@ -780,8 +930,27 @@ fn insert_bounded<T: Copy + PartialEq>(
     true
 }
 
-/// Time a first preparation may take at most when computing its transition speed, s.
-const FIRST_PREPARATION_S: f64 = 1.0;
+/// Fastest mean wrist speed of a movement between strokes (preparation, transition,
+/// retraction), m/s. Synthesis moves on a cubic (Hermite) profile whose peak is 1.5 × its mean,
+/// so these peak near 1.35 m/s: talking wrists stay mostly below 1.5 m/s
+/// (`shared/docs/talking-gestures.md`).
+pub const UNHURRIED_MEAN_M_S: f64 = 0.9;
+
+/// Shortest movement between strokes, s.
+pub const SHORTEST_MOVEMENT_S: f64 = 0.2;
+
+/// The slowest stroke speed a movement is held to, m/s: a near-still stroke would otherwise ask
+/// for seconds to cover a few centimetres.
+const SLOWEST_STROKE_M_S: f64 = 0.1;
+
+/// How long a movement of the wrists over `distance_m` takes next to a stroke of mean wrist
+/// speed `stroke_m_s` (the slower of the two strokes, for a transition between them): never
+/// faster on average than that stroke, nor than [`UNHURRIED_MEAN_M_S`], and at least
+/// [`SHORTEST_MOVEMENT_S`]. Preparations, transitions and retractions all take this long.
+pub fn unhurried_s(distance_m: f64, stroke_m_s: f64) -> f64 {
+    let speed = stroke_m_s.clamp(SLOWEST_STROKE_M_S, UNHURRIED_MEAN_M_S);
+    (distance_m / speed).max(SHORTEST_MOVEMENT_S)
+}
 
 /// What the per-slot planning reads of the table, beyond the search columns.
 #[derive(Debug, Clone, Copy)]
@@ -794,17 +963,19 @@ pub struct Table<'a> {
     pub wrists_m: &'a [[[[f64; 3]; 2]; 2]],
     /// The wrists in the rest pose, where the first preparation starts.
     pub rest_wrists_m: [[f64; 3]; 2],
-    /// The fastest feasible transition, m/s (the table's v_max).
-    pub v_max_m_s: f64,
+    /// Each stroke's mean wrist speed, m/s (its raw `velocity`).
+    pub speed_m_s: &'a [f32],
 }
 
 /// A request's matching settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlanSettings {
+pub struct PlanSettings<'a> {
     /// Rank or distance scores.
     pub mode: MatchMode,
     /// Only strokes of this speaker, when set.
     pub speaker: Option<u32>,
+    /// Only strokes whose label id is set here, when set.
+    pub labels: Option<&'a [bool]>,
     /// Multipliers of the predictions before search, in [`PARAMETERS`](crate::params::PARAMETERS) order.
     pub scale: [f64; 5],
     /// Never reuse a stroke within the request.
@@ -839,6 +1010,8 @@ pub struct DroppedSlot {
     pub pitch_peak_s: f64,
     /// The longest stroke there was room for (L_max), s.
     pub max_duration_s: f64,
+    /// When strokes fitted but none could be reached unhurried in time: the closest one's need.
+    pub closest: Option<TransitionNeed>,
 }
 
 /// The strokes of a request, in slot order, and the slots left without one.
@@ -858,7 +1031,7 @@ pub fn plan(
     slots: &[GestureSlot],
     predictions: &[[f64; 5]],
     audio_duration_s: f64,
-    settings: &PlanSettings,
+    settings: &PlanSettings<'_>,
 ) -> Plan {
     let duration_s = |g: u32| f64::from(table.columns.duration_s[g as usize]);
     let mut matcher = Matcher::new(table.columns.len());
@@ -884,6 +1057,7 @@ pub fn plan(
             target,
             max_duration_s,
             speaker: settings.speaker,
+            labels: settings.labels,
             used: &used,
             no_repeat: settings.no_repeat,
             mode: settings.mode,
@@ -892,32 +1066,40 @@ pub fn plan(
         let from = previous.map_or(table.rest_wrists_m, |c| {
             table.wrists_m[c.gesture as usize][1]
         });
+        let speed_m_s = |g: u32| f64::from(table.speed_m_s[g as usize]);
         needs.clear();
         needs.extend(candidates.iter().map(|c| {
             let stroke = timing::place_stroke(slot.pitch_peak_s, duration_s(c.gesture));
-            let available = match previous {
-                Some(p) => stroke.start_s - p.stroke.end_s,
-                None => stroke.start_s.min(FIRST_PREPARATION_S),
-            };
-            TransitionNeed {
-                speed_m_s: transition_speed(
-                    &from,
-                    &table.wrists_m[c.gesture as usize][0],
-                    available,
+            // The first stroke's preparation starts from rest at 0 s at the earliest, so that
+            // the animation opens at rest.
+            let (available_s, slower_m_s) = match previous {
+                Some(p) => (
+                    stroke.start_s - p.stroke.end_s,
+                    speed_m_s(p.gesture).min(speed_m_s(c.gesture)),
                 ),
+                None => (stroke.start_s, speed_m_s(c.gesture)),
+            };
+            let distance_m = farthest_wrist_m(&from, &table.wrists_m[c.gesture as usize][0]);
+            TransitionNeed {
+                needed_s: unhurried_s(distance_m, slower_m_s),
+                available_s,
             }
         }));
         // Each slot draws with its own seed, so a take does not depend on the slots before it.
         let seed = settings
             .seed
             .map(|s| s ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let Some(choice) = choose(&needs, table.v_max_m_s, seed) else {
-            plan.dropped.push(DroppedSlot {
-                slot: k,
-                pitch_peak_s: slot.pitch_peak_s,
-                max_duration_s,
-            });
-            continue;
+        let choice = match choose(&needs, seed) {
+            Some(choice) if choice.feasible => choice,
+            unreachable => {
+                plan.dropped.push(DroppedSlot {
+                    slot: k,
+                    pitch_peak_s: slot.pitch_peak_s,
+                    max_duration_s,
+                    closest: unreachable.map(|c| needs[c.index]),
+                });
+                continue;
+            }
         };
         let candidate = candidates[choice.index];
         used[candidate.gesture as usize] = true;
@@ -936,8 +1118,22 @@ pub fn plan(
 /// What the transition choice needs to know about one candidate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TransitionNeed {
-    /// Wrist speed needed to reach the candidate's first pose in time, in m/s (the faster wrist).
-    pub speed_m_s: f64,
+    /// How long an [`unhurried_s`] movement to the candidate's first pose takes, s.
+    pub needed_s: f64,
+    /// The time there is for it: from the previous stroke's end (0 s for the first stroke) to
+    /// the candidate's start as it would be placed, s.
+    pub available_s: f64,
+}
+
+impl TransitionNeed {
+    fn feasible(&self) -> bool {
+        self.needed_s <= self.available_s
+    }
+
+    /// How far the movement would overrun the time there is, s (≤ 0 when feasible).
+    fn overrun_s(&self) -> f64 {
+        self.needed_s - self.available_s
+    }
 }
 
 /// The larger of the two wrists' (left, right) distances between two poses, m.
@@ -946,43 +1142,29 @@ pub fn farthest_wrist_m(a: &[[f64; 3]; 2], b: &[[f64; 3]; 2]) -> f64 {
     distance(a[0], b[0]).max(distance(a[1], b[1]))
 }
 
-/// The wrist speed needed to get from the previous pose to a candidate's start: the faster of the
-/// two wrists over `available_s` (body frame, metres).
-pub fn transition_speed(from: &[[f64; 3]; 2], to: &[[f64; 3]; 2], available_s: f64) -> f64 {
-    let farthest = farthest_wrist_m(from, to);
-    if farthest == 0.0 {
-        0.0
-    } else if available_s > 0.0 {
-        farthest / available_s
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// The chosen candidate's index into the candidate list, and whether its transition is feasible.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Choice {
     /// Index into the candidate list.
     pub index: usize,
-    /// Its transition needs no more than v_max.
+    /// Its movement fits the time there is.
     pub feasible: bool,
 }
 
 /// The transition choice over candidates (best first) with their needed speeds.
 ///
-/// Without a seed: the best-scored feasible candidate (speed ≤ `v_max_m_s`), or — when none is —
-/// the one needing the lowest speed. With a seed: a draw among the feasible candidates with
-/// weight 1/(1 + position), reproducible per seed. `None` for an empty list.
-pub fn choose(needs: &[TransitionNeed], v_max_m_s: f64, seed: Option<u64>) -> Option<Choice> {
+/// Without a seed: the best-scored feasible candidate (its movement fits its time), or — when
+/// none is — the one that would overrun least (`feasible: false`). With a seed: a draw among
+/// the feasible candidates with weight 1/(1 + position), reproducible per seed. `None` for an
+/// empty list.
+pub fn choose(needs: &[TransitionNeed], seed: Option<u64>) -> Option<Choice> {
     if needs.is_empty() {
         return None;
     }
-    let feasible: Vec<usize> = (0..needs.len())
-        .filter(|&i| needs[i].speed_m_s <= v_max_m_s)
-        .collect();
+    let feasible: Vec<usize> = (0..needs.len()).filter(|&i| needs[i].feasible()).collect();
     if feasible.is_empty() {
         let index = (0..needs.len())
-            .min_by(|&a, &b| needs[a].speed_m_s.total_cmp(&needs[b].speed_m_s))
+            .min_by(|&a, &b| needs[a].overrun_s().total_cmp(&needs[b].overrun_s()))
             .unwrap_or(0);
         return Some(Choice {
             index,
@@ -1032,6 +1214,7 @@ mod tests {
         normalized: [Vec<f32>; 5],
         duration_s: Vec<f32>,
         speaker: Vec<u32>,
+        label: Vec<u32>,
     }
 
     impl Table {
@@ -1040,6 +1223,7 @@ mod tests {
                 normalized: std::array::from_fn(|p| self.normalized[p].as_slice()),
                 duration_s: &self.duration_s,
                 speaker: &self.speaker,
+                label: &self.label,
             }
         }
     }
@@ -1057,6 +1241,9 @@ mod tests {
                 d >= MIN_STROKE_S
                     && d <= query.max_duration_s
                     && query.speaker.is_none_or(|s| table.speaker[g] == s)
+                    && query
+                        .labels
+                        .is_none_or(|l| l.get(table.label[g] as usize) == Some(&true))
                     && !(query.no_repeat && used(g))
             })
             .collect();
@@ -1149,8 +1336,10 @@ mod tests {
                 proptest::array::uniform5(proptest::bool::weighted(0.2)),
                 proptest::collection::vec(duration(), n),
                 proptest::collection::vec(0u32..3, n),
+                // Labels 0–2 and strokes without one.
+                proptest::collection::vec(prop_oneof![3 => 0u32..3, 1 => Just(u32::MAX)], n),
             )
-                .prop_map(|(mut normalized, lacking, duration_s, speaker)| {
+                .prop_map(|(mut normalized, lacking, duration_s, speaker, label)| {
                     for (column, lacking) in normalized.iter_mut().zip(lacking) {
                         if lacking {
                             column.fill(f32::NAN);
@@ -1160,6 +1349,7 @@ mod tests {
                         normalized,
                         duration_s,
                         speaker,
+                        label,
                     }
                 })
         })
@@ -1182,6 +1372,7 @@ mod tests {
                 1 => Just(f64::from(0.2f32)),
             ],
             speaker in proptest::option::of(0u32..3),
+            labels in proptest::option::of(proptest::collection::vec(any::<bool>(), 0..4)),
             used_seed in any::<u64>(),
             used_density in 0u32..4,
             no_repeat in any::<bool>(),
@@ -1200,6 +1391,7 @@ mod tests {
                 target,
                 max_duration_s,
                 speaker,
+                labels: labels.as_deref(),
                 used: &used,
                 no_repeat,
                 mode: if distance { MatchMode::Distance } else { MatchMode::Rank },
@@ -1232,11 +1424,13 @@ mod tests {
             }),
             duration_s: (0..n).map(|g| 0.3 + g as f32 / n as f32).collect(),
             speaker: vec![0; n],
+            label: vec![0; n],
         };
         let query = Query {
             target: [1.0; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1264,11 +1458,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 6],
             speaker: vec![0; 6],
+            label: vec![0; 6],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1304,11 +1500,13 @@ mod tests {
             ],
             duration_s: vec![1.0; 3],
             speaker: vec![0; 3],
+            label: vec![0; 3],
         };
         let query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &[],
             no_repeat: false,
             mode: MatchMode::Rank,
@@ -1331,12 +1529,14 @@ mod tests {
             normalized: std::array::from_fn(|_| vec![0.5, 0.9]),
             duration_s: vec![1.0; 2],
             speaker: vec![0; 2],
+            label: vec![0; 2],
         };
         let used = [true, false];
         let mut query = Query {
             target: [0.5; 5],
             max_duration_s: 2.0,
             speaker: None,
+            labels: None,
             used: &used,
             no_repeat: false,
             mode: MatchMode::Distance,
@@ -1356,40 +1556,42 @@ mod tests {
 
     #[test]
     fn the_transition_choice_prefers_the_best_feasible_candidate() {
-        let needs = [
-            TransitionNeed { speed_m_s: 3.0 },
-            TransitionNeed { speed_m_s: 0.8 },
-            TransitionNeed { speed_m_s: 0.5 },
-        ];
+        let need = |needed_s, available_s| TransitionNeed {
+            needed_s,
+            available_s,
+        };
+        let needs = [need(0.9, 0.3), need(0.5, 0.6), need(0.3, 0.6)];
         assert_eq!(
-            choose(&needs, 1.0, None),
+            choose(&needs, None),
             Some(Choice {
                 index: 1,
                 feasible: true
             })
         );
+        let tight = [need(0.9, 0.3), need(0.5, 0.2), need(0.4, 0.2)];
         assert_eq!(
-            choose(&needs, 0.1, None),
+            choose(&tight, None),
             Some(Choice {
                 index: 2,
                 feasible: false
             })
         );
-        assert_eq!(choose(&[], 1.0, None), None);
+        assert_eq!(choose(&[], None), None);
     }
 
     #[test]
     fn a_seeded_choice_is_reproducible_and_stays_feasible() {
         let needs: Vec<TransitionNeed> = (0..10)
             .map(|i| TransitionNeed {
-                speed_m_s: if i % 3 == 0 { 5.0 } else { 0.5 },
+                needed_s: if i % 3 == 0 { 2.0 } else { 0.4 },
+                available_s: 0.5,
             })
             .collect();
         let mut seen = std::collections::BTreeSet::new();
         for seed in 0..200u64 {
-            let a = choose(&needs, 1.0, Some(seed)).unwrap();
-            assert_eq!(Some(a), choose(&needs, 1.0, Some(seed)));
-            assert!(a.feasible && needs[a.index].speed_m_s <= 1.0);
+            let a = choose(&needs, Some(seed)).unwrap();
+            assert_eq!(Some(a), choose(&needs, Some(seed)));
+            assert!(a.feasible && needs[a.index].feasible());
             seen.insert(a.index);
         }
         assert!(
@@ -1399,11 +1601,13 @@ mod tests {
     }
 
     #[test]
-    fn transition_speed_takes_the_faster_wrist() {
+    fn the_farthest_wrist_sets_the_distance_and_movements_are_unhurried() {
         let from = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
         let to = [[0.3, 0.4, 0.0], [1.0, 0.0, 0.1]];
-        assert!((transition_speed(&from, &to, 0.5) - 1.0).abs() < 1e-12);
-        assert_eq!(transition_speed(&from, &from, 0.0), 0.0);
-        assert_eq!(transition_speed(&from, &to, 0.0), f64::INFINITY);
+        assert!((farthest_wrist_m(&from, &to) - 0.5).abs() < 1e-12);
+        // No faster than a slow stroke, nor than the cap next to a fast one, nor too short.
+        assert!((unhurried_s(0.5, 0.25) - 2.0).abs() < 1e-12);
+        assert!((unhurried_s(0.45, 3.0) - 0.45 / UNHURRIED_MEAN_M_S).abs() < 1e-12);
+        assert_eq!(unhurried_s(0.0, 1.0), SHORTEST_MOVEMENT_S);
     }
 }

@@ -89,6 +89,9 @@ pub struct Settings {
     /// The speaker filter, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speaker: Option<String>,
+    /// The label filter, when set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub labels: Option<Vec<String>>,
     /// The seed, when set.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
@@ -174,6 +177,9 @@ pub struct Match {
     pub source: String,
     /// Its speaker.
     pub speaker: String,
+    /// Its label (the gesture kind), when the database gives it one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
     /// The active hand.
     pub hand: Hand,
     /// Its normalised parameters (`normalized`, as `db inspect --gestures` names them).
@@ -221,14 +227,24 @@ impl Warning {
         }
     }
 
-    /// No stroke fits a slot.
+    /// No stroke fits a slot, or none can be reached at an unhurried speed.
     pub fn slot_dropped(dropped: &DroppedSlot) -> Self {
-        Self {
-            code: "slot_dropped",
-            message: format!(
+        let message = match dropped.closest {
+            None => format!(
                 "no stroke fits the slot at {:.2} s (at most {:.2} s of room)",
                 dropped.pitch_peak_s, dropped.max_duration_s
             ),
+            Some(need) => format!(
+                "no stroke can be reached unhurried for the slot at {:.2} s: the closest needs \
+                 {:.2} s to get there and {:.2} s are free",
+                dropped.pitch_peak_s,
+                need.needed_s,
+                need.available_s.max(0.0)
+            ),
+        };
+        Self {
+            code: "slot_dropped",
+            message,
         }
     }
 }
@@ -274,12 +290,19 @@ pub fn assemble<D: AsRef<[u8]>>(
                     from: phase.from,
                 },
                 stroke: phase.stroke.into(),
-                retraction: phase.retraction.map(Phase::from),
+                // A last retraction may run past the audio; the animation ends with the audio.
+                retraction: phase.retraction.map(|r| {
+                    Phase::from(Interval {
+                        end_s: r.end_s.min(header.audio.duration_s),
+                        ..r
+                    })
+                }),
                 predicted: ParameterValues::from_array(c.target, &known),
                 matched: Match {
                     gesture_id: c.gesture,
                     source: entry.source,
                     speaker: entry.speaker,
+                    label: entry.label,
                     hand: entry.hand,
                     normalized: entry.normalized,
                     raw: entry.raw,
@@ -342,6 +365,7 @@ mod tests {
                 gesture_id: 3,
                 source: "a.bvh".into(),
                 speaker: "s".into(),
+                label: Some("beat".into()),
                 hand: Hand::Right,
                 normalized: ParameterValues::default(),
                 raw: ParameterValues::default(),

@@ -278,6 +278,15 @@ pub const SPEAKER: Param = Param {
     doc: "Only strokes of this speaker of the database",
 };
 
+/// `labels`: only strokes with one of these labels, comma-separated. A list, but taken as
+/// [`Kind::Text`] (the query holds it once; `pipeline::parse_labels` splits it and the engine
+/// refuses a label the database lacks).
+pub const LABELS: Param = Param {
+    name: "labels",
+    kind: Kind::Text,
+    doc: "Only strokes with one of these labels, comma-separated (e.g. beat,palm_up; `db inspect` lists a database's labels)",
+};
+
 const SCALE: Kind = Kind::Number {
     min: 0.0,
     max: Some(10.0),
@@ -342,11 +351,12 @@ pub const SEED: Param = Param {
 };
 
 /// Every tuning parameter, in the order the API documents them.
-pub const ALL: [Param; 12] = [
+pub const ALL: [Param; 13] = [
     PEAK_PROMINENCE,
     PEAK_MIN_DISTANCE_S,
     MATCH_MODE,
     SPEAKER,
+    LABELS,
     SCALES[0],
     SCALES[1],
     SCALES[2],

@@ -29,6 +29,7 @@ pub const CODES: &[(u16, &str)] = &[
     (400, "empty_body"),
     (400, "invalid_multipart"),
     (400, "unknown_speaker"),
+    (400, "unknown_label"),
     (400, "bad_request"),
     (400, "invalid_rig"),
     (401, "unauthorized"),
@@ -167,6 +168,7 @@ impl ApiError {
             Self::Pipeline(P::UnknownSpeaker { .. }) => {
                 (StatusCode::BAD_REQUEST, "unknown_speaker")
             }
+            Self::Pipeline(P::UnknownLabel { .. }) => (StatusCode::BAD_REQUEST, "unknown_label"),
             Self::BadRequest(_) => (StatusCode::BAD_REQUEST, "bad_request"),
             Self::InvalidRig(_) => (StatusCode::BAD_REQUEST, "invalid_rig"),
             Self::NotHumanoid(_) => (StatusCode::UNPROCESSABLE_ENTITY, "not_humanoid"),
@@ -451,6 +453,10 @@ mod tests {
                 message: "m".into(),
             }),
             ApiError::Pipeline(PipelineError::UnknownSpeaker {
+                found: "a".into(),
+                known: "b".into(),
+            }),
+            ApiError::Pipeline(PipelineError::UnknownLabel {
                 found: "a".into(),
                 known: "b".into(),
             }),

@@ -207,6 +207,11 @@ pub fn generate_request(query: Option<&str>, max_audio_s: f64) -> Result<Generat
                 request.match_mode = w.parse().map_err(|()| invalid(&param, &raw))?;
             }
             ("speaker", Value::Text(name)) => request.speaker = Some(name),
+            ("labels", Value::Text(list)) => {
+                request.labels = Some(
+                    crate::pipeline::parse_labels(&list).ok_or_else(|| invalid(&param, &raw))?,
+                );
+            }
             ("no_repeat", Value::Bool(b)) => request.no_repeat = b,
             ("seed", Value::U64(seed)) => request.seed = Some(seed),
             ("rig", Value::Text(id)) => rig = Some(id),

@@ -507,3 +507,46 @@ fn a_rig_with_glb_output_is_refused_before_any_work() {
     assert!(last.contains("--rig writes BVH only"), "{last}");
     assert!(!out.exists());
 }
+
+#[test]
+fn labels_restrict_the_strokes_and_an_unknown_one_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let schedule = dir.path().join("s.json");
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--labels",
+        "beat,palm_up",
+        "-o",
+        dir.path().join("o.bvh").to_str().unwrap(),
+        "--schedule",
+        schedule.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(0), "{output:?}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&schedule).unwrap()).unwrap();
+    let gestures = json["gestures"].as_array().unwrap();
+    assert!(!gestures.is_empty());
+    for g in gestures {
+        let label = g["match"]["label"].as_str().unwrap();
+        assert!(label == "beat" || label == "palm_up", "{label}");
+    }
+    assert_eq!(
+        json["settings"]["labels"],
+        serde_json::json!(["beat", "palm_up"])
+    );
+    let output = run(&[
+        "generate",
+        example_wav().to_str().unwrap(),
+        "--labels",
+        "beat,wave",
+        "-o",
+        dir.path().join("x.bvh").to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(2));
+    let last = stderr_last_line(&output);
+    assert!(
+        last.starts_with("error: ") && last.contains("\"wave\"") && last.contains("palm_up"),
+        "{last}"
+    );
+}

@@ -244,6 +244,7 @@ fn an_engine_on_a_bandai_database_writes_on_the_standard_rig() {
             hand,
         },
         speaker: None,
+        label: None,
     })
     .collect();
     let settings = BuildSettings {
