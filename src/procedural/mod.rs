@@ -6,8 +6,10 @@
 //!
 //! Each gesture is one excursion from rest: rest → preparation → (hold) → stroke → (hold) →
 //! retraction → rest (Kendon's phases). Wrist paths are minimum-jerk segments (Flash & Hogan
-//! 1985) with a seeded skew of the speed peak, a seeded bulge (path curvature) and, for cyclic
-//! gestures, rolls; beats are a short biphasic flick. Targets lie in McNeill's gesture space:
+//! 1985) with a skew of the speed peak, a seeded bulge (path curvature) and, for cyclic
+//! gestures, rolls; beats are a short biphasic flick. How large, fast, sharp, elbows-out and
+//! open-handed a gesture is comes from its [`Emphasis`]: five uniform scales around one shared
+//! emphasis, so that every measured parameter spreads evenly over its range. Targets lie in McNeill's gesture space:
 //! centre and centre-centre (in front of the torso, waist to chest, within the shoulders'
 //! width) for most, the periphery for large ones, never above the shoulders. Arms are posed by
 //! [`kinematics::Poser`] (two-bone IK with an explicit swivel, palm direction, finger curls,
@@ -36,7 +38,9 @@ fn norm(a: &Vec3) -> f64 {
     a.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 use crate::motion::{BodySpace, JointRoles, Motion, MotionError};
+use crate::params;
 use crate::segment::Hand;
+use glam::DVec3;
 use kinematics::{ArmPose, BodyPose, PoseError, Poser};
 
 /// The gesture kinds of the lexicon, their labels in the database.
@@ -76,6 +80,17 @@ impl Kind {
             Kind::Sweep => "sweep",
             Kind::Deictic => "deictic",
             Kind::Cyclic => "cyclic",
+        }
+    }
+
+    /// The range of the stroke's path length, metres on the standard rig: where the gesture's
+    /// share of the emphasis scale (see [`Emphasis`]) lands for this kind.
+    fn size_range_m(self) -> (f64, f64) {
+        match self {
+            Kind::Beat => (0.05, 0.35),
+            Kind::Cyclic => (0.15, 0.6),
+            Kind::Sweep => (0.2, 0.6),
+            _ => (0.07, 0.5),
         }
     }
 
@@ -203,7 +218,7 @@ pub fn generate(
         let mut timeline = Timeline::new(space_of.rest(), space_of.ceiling_m());
         timeline.hold(rng.random_range(0.3..0.5));
         for _ in 0..in_take {
-            let gesture = Gesture::draw(&mut rng, &space_of);
+            let gesture = Gesture::draw(&mut rng, &space_of, fps);
             let (start, end) = timeline.perform(&gesture, &mut rng, fps);
             out.strokes.push(GeneratedStroke {
                 file: file.clone(),
@@ -319,6 +334,22 @@ struct ArmPlan {
     moves: Vec<Move>,
 }
 
+impl ArmPlan {
+    /// The wrist at `progress` (0–1) of the stroke, each move taking its share of the time.
+    fn at(&self, progress: f64) -> Vec3 {
+        let mut from = self.start;
+        let mut t0 = 0.0;
+        for (i, m) in self.moves.iter().enumerate() {
+            if progress <= t0 + m.share || i + 1 == self.moves.len() {
+                return m.at(&from, (progress - t0) / m.share).wrist;
+            }
+            t0 += m.share;
+            from = m.to;
+        }
+        from.wrist
+    }
+}
+
 /// A move of one arm from the previous pose to `to`.
 #[derive(Debug, Clone, Copy)]
 struct Move {
@@ -390,8 +421,59 @@ struct Gesture {
     nod_deg: f64,
 }
 
+/// Where a gesture sits on each expressive scale, 0–1 (uniform): one shared emphasis plus a
+/// per-scale deviation, reflected back into [0, 1] so that every marginal stays uniform (a
+/// reflected symmetric step keeps a uniform density uniform).
+///
+/// Why: the database's normalised parameters (1st–99th percentile → 0–1) must cover where a
+/// model's predictions fall. Drawing amplitudes, durations and profiles independently per kind
+/// gave long-tailed parameters (half the strokes in the bottom fifth of `size` and
+/// `acceleration`), so predictions near the middle found few strokes. Uniform scales give flat
+/// measured marginals; the shared emphasis makes big, fast, sharp, elbows-out, open-handed
+/// gestures go together, as they do in emphatic speech and as predictions from prosody do (the
+/// prior's five predictions correlate 0.5–0.8 on real speech).
+#[derive(Debug, Clone, Copy)]
+struct Emphasis {
+    size: f64,
+    speed: f64,
+    acceleration: f64,
+    swivel: f64,
+    opening: f64,
+}
+
+impl Emphasis {
+    /// How far each scale may stray from the shared emphasis (a triangular step of ± this).
+    const SPREAD: f64 = 0.45;
+
+    fn draw(rng: &mut ChaCha8Rng) -> Self {
+        let shared = rng.random::<f64>();
+        let mut deviate = || {
+            let step = Self::SPREAD * (rng.random::<f64>() - rng.random::<f64>());
+            let x = (shared + step).rem_euclid(2.0);
+            if x > 1.0 { 2.0 - x } else { x }
+        };
+        Self {
+            size: deviate(),
+            speed: deviate(),
+            acceleration: deviate(),
+            swivel: deviate(),
+            opening: deviate(),
+        }
+    }
+}
+
+/// Mean wrist speed over a stroke, m/s: the range of the speed scale.
+const STROKE_MEAN_M_S: (f64, f64) = (0.35, 1.25);
+
+/// Acceleration to the first speed peak, m/s²: the range the acceleration scale aims at (the
+/// speed profile's skew reaches what it can of it).
+const STROKE_ACCELERATION_M_S2: (f64, f64) = (1.5, 22.0);
+
+/// Stroke durations, seconds (the database keeps strokes of at least 0.2 s).
+const STROKE_S: (f64, f64) = (0.2, 1.1);
+
 impl Gesture {
-    fn draw(rng: &mut ChaCha8Rng, space: &GestureSpace) -> Self {
+    fn draw(rng: &mut ChaCha8Rng, space: &GestureSpace, fps: f64) -> Self {
         let total: f64 = Kind::ALL.iter().map(|k| k.frequency_and_both().0).sum();
         let mut pick = rng.random::<f64>() * total;
         let mut kind = Kind::Cyclic;
@@ -414,17 +496,33 @@ impl Gesture {
             Hand::Left
         };
         let k = space.k;
-        let mut u = |lo: f64, hi: f64| rng.random_range(lo..hi);
-        let stroke_s = match kind {
-            Kind::Beat => u(0.2, 0.42),
-            Kind::Cyclic => u(0.45, 0.85),
-            _ => u(0.22, 0.7),
+        let emphasis = Emphasis::draw(rng);
+        let lerp = |(lo, hi): (f64, f64), x: f64| lo + (hi - lo) * x;
+        let size_m = lerp(kind.size_range_m(), emphasis.size);
+        // A beat's flick down and back is sharper than one move at the same mean speed: slower
+        // beats keep its acceleration within the other kinds' range.
+        let speed_range = match kind {
+            Kind::Beat => (STROKE_MEAN_M_S.0, 0.9),
+            _ => STROKE_MEAN_M_S,
         };
-        // Where the stroke starts: centre-centre mostly, the wider centre sometimes.
-        let start_wrist = [u(-0.03, 0.2), u(-0.42, -0.16), u(0.2, 0.4)];
-        let swivel = u(5.0, 80.0);
-        let skew = u(-0.6, 0.6);
-        let opening = u(0.0, 1.0);
+        let mean_m_s = lerp(speed_range, emphasis.speed);
+        let acceleration_m_s2 = lerp(STROKE_ACCELERATION_M_S2, emphasis.acceleration);
+        // Rolls no faster than three turns a second.
+        let min_s = if kind == Kind::Cyclic {
+            0.45
+        } else {
+            STROKE_S.0
+        };
+        let stroke_s = (size_m / mean_m_s).clamp(min_s, STROKE_S.1);
+        let mut u = |lo: f64, hi: f64| rng.random_range(lo..hi);
+        // Where the stroke starts: centre-centre mostly, the wider centre sometimes; near
+        // enough to rest and to each other that a stroke is reached unhurried in the time
+        // between two pitch peaks.
+        let start_wrist = [u(-0.03, 0.16), u(-0.4, -0.22), u(0.18, 0.3)];
+        let swivel = lerp((5.0, 80.0), emphasis.swivel);
+        // Fingertips barely move over the last fifth of the opening: stop short of it, so the
+        // measured opening spreads evenly.
+        let opening = lerp((0.1, 0.85), emphasis.opening);
         let base = |palm: f64, opening: f64| ArmPose {
             wrist: start_wrist,
             swivel_deg: swivel,
@@ -432,10 +530,12 @@ impl Gesture {
             opening,
             point: 0.0,
         };
+        // Each kind draws a shape; the size scale then sets how large it is performed, and the
+        // acceleration scale the first move's skew (so the kinds' moves start unskewed).
         let (start, moves) = match kind {
             Kind::Beat => {
                 let amp = u(0.03, 0.15);
-                let start = base(u(30.0, 120.0), 0.3 + 0.5 * opening);
+                let start = base(u(30.0, 120.0), opening);
                 let low = ArmPose {
                     wrist: add(&start.wrist, &[0.0, -amp, u(-0.3, 0.4) * amp]),
                     ..start
@@ -449,7 +549,7 @@ impl Gesture {
                 (
                     start,
                     vec![
-                        Move::straight(split, low, u(0.0, 0.5)),
+                        Move::straight(split, low, 0.0),
                         Move::straight(1.0 - split, back, u(-0.5, 0.0)),
                     ],
                 )
@@ -457,20 +557,21 @@ impl Gesture {
             Kind::PalmUp => {
                 let len = u(0.06, 0.35);
                 let dir = unit_of([u(0.2, 0.7), u(0.0, 0.3), u(0.5, 1.0)]);
-                let start = base(u(70.0, 110.0), 0.6);
+                let start = base(u(70.0, 110.0), opening);
                 let end = ArmPose {
                     wrist: add(&start.wrist, &scale(&dir, len)),
                     swivel_deg: swivel + u(-10.0, 10.0),
                     palm_deg: u(150.0, 180.0),
-                    opening: 0.55 + 0.45 * opening,
+                    // The hand opens a little as it presents.
+                    opening: (opening + 0.1).min(1.0),
                     point: 0.0,
                 };
-                (start, vec![Move::straight(1.0, end, skew)])
+                (start, vec![Move::straight(1.0, end, 0.0)])
             }
             Kind::Shaping => {
                 let len = u(0.06, 0.32);
                 let apart = u(0.0, 1.0) < 0.5;
-                let mut start = base(u(75.0, 105.0), 0.4 + 0.6 * opening);
+                let mut start = base(u(75.0, 105.0), opening);
                 start.wrist[0] = if apart { u(-0.04, 0.08) } else { u(0.15, 0.3) };
                 let dx = if apart {
                     len
@@ -482,13 +583,13 @@ impl Gesture {
                     swivel_deg: swivel + u(-10.0, 15.0),
                     ..start
                 };
-                let mut m = Move::straight(1.0, end, skew);
+                let mut m = Move::straight(1.0, end, 0.0);
                 m.bulge = [0.0, u(-0.03, 0.05), u(0.0, 0.05)];
                 (start, vec![m])
             }
             Kind::Sweep => {
                 let len = u(0.15, 0.45);
-                let mut start = base(u(0.0, 60.0), 0.6 + 0.4 * opening);
+                let mut start = base(u(0.0, 60.0), opening);
                 start.wrist[0] = u(-0.06, 0.05);
                 let end = ArmPose {
                     wrist: add(&start.wrist, &[len, u(-0.08, 0.02), u(-0.05, 0.05)]),
@@ -496,7 +597,7 @@ impl Gesture {
                     palm_deg: start.palm_deg + u(-15.0, 30.0),
                     ..start
                 };
-                let mut m = Move::straight(1.0, end, skew);
+                let mut m = Move::straight(1.0, end, 0.0);
                 m.bulge = [0.0, u(-0.02, 0.04), u(0.03, 0.12)];
                 (start, vec![m])
             }
@@ -516,24 +617,52 @@ impl Gesture {
                     swivel_deg: swivel + u(-5.0, 10.0),
                     ..start
                 };
-                (start, vec![Move::straight(1.0, end, skew)])
+                (start, vec![Move::straight(1.0, end, 0.0)])
             }
             Kind::Cyclic => {
                 let r = u(0.025, 0.08);
-                let mut start = base(u(90.0, 160.0), 0.5 + 0.4 * opening);
-                // The rolls rise 2r above the path: start low enough to stay under the ceiling.
-                start.wrist[1] = start.wrist[1].min(-CEILING_BELOW_SHOULDER_M - 2.0 * r - 0.02);
+                let start = base(u(90.0, 160.0), opening);
                 let end = ArmPose {
                     wrist: add(&start.wrist, &[u(0.0, 0.1), u(-0.03, 0.03), u(0.0, 0.06)]),
                     ..start
                 };
-                let turns = [1.0, 1.5, 2.0, 2.5][(u(0.0, 4.0) as usize).min(3)];
-                let mut m = Move::straight(1.0, end, u(-0.3, 0.3));
+                // At most three turns a second.
+                let options = (2.0 * (3.0 * stroke_s).clamp(1.0, 2.5)).floor() as usize - 1;
+                let turns =
+                    [1.0, 1.5, 2.0, 2.5][(u(0.0, options as f64) as usize).min(options - 1)];
+                let mut m = Move::straight(1.0, end, 0.0);
                 // Forward rolls: forward and up first, then over and down.
                 m.roll = Some((r, turns, [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]));
                 (start, vec![m])
             }
         };
+        // The kind drew the shape; the size scale sets how large it is performed.
+        let drawn = plan_length(&ArmPlan {
+            start,
+            moves: moves.clone(),
+        });
+        let grow = size_m / drawn.max(1e-6);
+        let mut moves: Vec<Move> = moves
+            .into_iter()
+            .map(|m| Move {
+                to: ArmPose {
+                    wrist: add(&start.wrist, &scale(&sub(&m.to.wrist, &start.wrist), grow)),
+                    ..m.to
+                },
+                bulge: scale(&m.bulge, grow),
+                roll: m.roll.map(|(r, t, e1, e2)| (r * grow, t, e1, e2)),
+                ..m
+            })
+            .collect();
+        let mut start = start;
+        // Rolls rise 2r above the path: start low enough to stay under the ceiling.
+        if let Some((r, ..)) = moves.first().and_then(|m| m.roll) {
+            let drop = (start.wrist[1] - (-CEILING_BELOW_SHOULDER_M - 2.0 * r - 0.02)).max(0.0);
+            start.wrist[1] -= drop;
+            for m in &mut moves {
+                m.to.wrist[1] -= drop;
+            }
+        }
         let plan = |mirror: f64, rng: &mut ChaCha8Rng| {
             // The non-dominant hand of a two-handed gesture: smaller, slightly different.
             let shrink = if mirror < 1.0 {
@@ -577,21 +706,26 @@ impl Gesture {
             Hand::Left => false,
             Hand::Both => dominant_right,
         };
-        let lead = plan(1.0, rng);
-        let follow = (hand == Hand::Both).then(|| plan(0.85, rng));
+        let mut lead = plan(1.0, rng);
+        let mut follow = (hand == Hand::Both).then(|| plan(0.85, rng));
+        // The acceleration scale picks the onset of the first move, of both arms.
+        let onset = aim_acceleration(&lead, stroke_s, fps, acceleration_m_s2);
+        for arm in std::iter::once(&mut lead).chain(follow.as_mut()) {
+            onset.apply(arm);
+        }
         let arms = if right_leads {
             [follow, Some(lead)]
         } else {
             [Some(lead), follow]
         };
-        let emphasis = rng.random::<f64>();
+        let lean = rng.random::<f64>();
         let side = if right_leads { -1.0 } else { 1.0 };
         let mut gesture = Self {
             kind,
             hand,
             stroke_s,
             arms,
-            lean_deg: 1.0 + 3.0 * emphasis,
+            lean_deg: 1.0 + 3.0 * lean,
             turn_deg: side * rng.random_range(0.0..3.0),
             nod_deg: if kind == Kind::Beat {
                 rng.random_range(2.0..6.0)
@@ -616,6 +750,73 @@ impl Gesture {
             self.stroke_s *= peak / MAX_STROKE_PEAK_M_S;
         }
     }
+}
+
+/// How the first move of a stroke is timed: its speed profile's skew and its share of the
+/// stroke's time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Onset {
+    skew: f64,
+    share: f64,
+}
+
+impl Onset {
+    /// Sets the first move of `plan` to this onset; a second move takes the rest of the time.
+    fn apply(self, plan: &mut ArmPlan) {
+        if let [first, rest @ ..] = plan.moves.as_mut_slice() {
+            first.skew = self.skew;
+            if let [second] = rest {
+                first.share = self.share;
+                second.share = 1.0 - self.share;
+            }
+        }
+    }
+}
+
+/// The onset of the first move — skew from −0.6 to 0.8 in steps of 0.1 and, for a two-move
+/// stroke (a beat's down and up), a share of 0.4–0.7 of the time — whose planned acceleration
+/// to the first speed peak, measured as `params` measures strokes on the plan's wrist path
+/// sampled at the take's frames, comes closest to `target_m_s2`, among the onsets that keep the
+/// peak speed within [`MAX_STROKE_PEAK_M_S`] (so that the stroke keeps its duration and mean
+/// speed). The plan's own onset when none does.
+fn aim_acceleration(plan: &ArmPlan, stroke_s: f64, fps: f64, target_m_s2: f64) -> Onset {
+    let frames = (stroke_s * fps).round().max(1.0) as usize;
+    let mut path = Vec::with_capacity(frames + 1);
+    let mut trial = plan.clone();
+    let shares: &[f64] = if plan.moves.len() == 2 {
+        &[0.4, 0.5, 0.6, 0.7]
+    } else {
+        &[1.0]
+    };
+    let own = plan.moves.first().map_or(0.0, |m| m.share);
+    let mut best = (
+        f64::INFINITY,
+        Onset {
+            skew: 0.0,
+            share: own,
+        },
+    );
+    for &share in shares {
+        for step in -6..=8 {
+            let onset = Onset {
+                skew: f64::from(step) / 10.0,
+                share,
+            };
+            onset.apply(&mut trial);
+            if path_peak_speed(&trial, stroke_s) > MAX_STROKE_PEAK_M_S {
+                continue;
+            }
+            path.clear();
+            path.extend(
+                (0..=frames).map(|i| DVec3::from_array(trial.at(i as f64 / frames as f64))),
+            );
+            let miss = (params::acceleration(&path, 0, frames, 1.0 / fps) - target_m_s2).abs();
+            if miss < best.0 {
+                best = (miss, onset);
+            }
+        }
+    }
+    best.1
 }
 
 /// The highest wrist speed along a plan performed in `stroke_s` seconds, sampled finely.
@@ -931,6 +1132,37 @@ mod tests {
         let csv = strokes_csv(&many.strokes);
         assert!(csv.starts_with("file,start_s,end_s,hand,speaker,label\n"));
         assert_eq!(csv.lines().count(), 201);
+    }
+
+    #[test]
+    fn the_emphasis_scales_are_uniform_and_go_together() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let draws: Vec<[f64; 5]> = (0..20_000)
+            .map(|_| {
+                let e = Emphasis::draw(&mut rng);
+                [e.size, e.speed, e.acceleration, e.swivel, e.opening]
+            })
+            .collect();
+        for k in 0..5 {
+            let mut deciles = [0usize; 10];
+            for d in &draws {
+                assert!((0.0..=1.0).contains(&d[k]), "{}", d[k]);
+                deciles[((d[k] * 10.0) as usize).min(9)] += 1;
+            }
+            // 2,000 expected per decile; ±10 % is about five standard deviations.
+            assert!(
+                deciles.iter().all(|n| (1_800..2_200).contains(n)),
+                "{deciles:?}"
+            );
+        }
+        // Size and speed share the emphasis (uniform variance 1/12).
+        let covariance = draws
+            .iter()
+            .map(|d| (d[0] - 0.5) * (d[1] - 0.5))
+            .sum::<f64>()
+            / draws.len() as f64;
+        let correlation = covariance * 12.0;
+        assert!((0.5..0.9).contains(&correlation), "{correlation}");
     }
 
     #[test]
