@@ -16,11 +16,11 @@ RUN --mount=type=cache,target=/src/target \
 
 # Runtime stage: Debian slim, the binary and a non-root user. The default database and model are
 # compiled into the binary (`--db @builtin`, `--model @builtin`), so no data files sit beside it;
-# only the database's licence is copied, for the record. No RUN steps here, so the image holds
+# only the licence (the project's, which the generated default database is under) is copied. No RUN steps here, so the image holds
 # nothing but what is copied in.
 FROM debian:bookworm-slim
 COPY --from=build /usr/local/bin/expressgesture /usr/local/bin/expressgesture
-COPY db/LICENSE-CC-BY-NC-4.0.txt /usr/share/doc/expressgesture/database-LICENSE-CC-BY-NC-4.0.txt
+COPY LICENSE-MIT LICENSE-APACHE /usr/share/doc/expressgesture/
 WORKDIR /srv/expressgesture
 # A numeric uid needs no passwd entry and cannot be mistaken for root by any runtime.
 USER 10001:10001

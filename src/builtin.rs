@@ -37,6 +37,11 @@ pub fn database_bytes() -> &'static [u8] {
     &DATABASE.0
 }
 
+/// The built-in database's content id (`sha256:` of its bytes, as
+/// [`GestureDb::content_id`](crate::db::GestureDb::content_id) computes for a file), hashed when
+/// the binary was built (`build.rs`).
+pub const DATABASE_ID: &str = env!("EXPRESSGESTURE_BUILTIN_DATABASE_ID");
+
 /// The built-in model file's bytes.
 pub fn model_bytes() -> &'static [u8] {
     MODEL
@@ -126,6 +131,17 @@ mod tests {
         assert!(bytes == on_disk.as_slice(), "the embedded table is stale");
         let model = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join(MODEL_FILE)).unwrap();
         assert_eq!(model_bytes(), model.as_slice());
+    }
+
+    #[test]
+    fn the_builtin_id_is_the_digest_of_the_embedded_table_and_the_table_verifies() {
+        assert_eq!(DATABASE_ID, crate::digest::sha256_id(database_bytes()));
+        // The engine skips the full check for these bytes at load (they are part of the
+        // executable); this is where it is done instead.
+        crate::db::open_source(&Source::BuiltIn)
+            .unwrap()
+            .verify()
+            .unwrap();
     }
 
     #[test]

@@ -354,8 +354,8 @@ impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
 }
 
 impl Engine<TableBytes> {
-    /// Opens the database (a file through a memory map, or the built-in one; full checksum
-    /// verification either way) and the model.
+    /// Opens the database (a file through a memory map, fully verified; or the built-in one,
+    /// verified and hashed when the binary was built) and the model.
     ///
     /// # Errors
     /// [`LoadError`] naming the file (or `@builtin`) and what is wrong with it.
@@ -366,7 +366,15 @@ impl Engine<TableBytes> {
             source,
         };
         let db = crate::db::open_source(&db_source).map_err(db_error)?;
-        db.verify().map_err(db_error)?;
+        // The built-in table is part of the executable: checking and hashing its 36 MB again at
+        // every start would cost a tenth of a `generate` run (`builtin`'s tests check it once).
+        let db_id = match &db_source {
+            Source::BuiltIn => builtin::DATABASE_ID.to_owned(),
+            Source::File(_) => {
+                db.verify().map_err(db_error)?;
+                db.content_id()
+            }
+        };
         let model_file;
         let (model_bytes, name): (&[u8], String) = match &model_source {
             Source::BuiltIn => (
@@ -385,7 +393,7 @@ impl Engine<TableBytes> {
                 (&model_file, name)
             }
         };
-        Self::from_parts(db, model_bytes, &name).map_err(|e| match e {
+        Self::assemble(db, db_id, model_bytes, &name).map_err(|e| match e {
             LoadError::Model { message, .. } => LoadError::Model {
                 path: model_source.to_string(),
                 message,
@@ -408,6 +416,17 @@ impl<D: AsRef<[u8]>> Engine<D> {
     /// animated.
     pub fn from_parts(
         db: GestureDb<D>,
+        model_bytes: &[u8],
+        model_name: &str,
+    ) -> Result<Self, LoadError> {
+        let db_id = db.content_id();
+        Self::assemble(db, db_id, model_bytes, model_name)
+    }
+
+    /// [`from_parts`](Self::from_parts) with the database's content id already known.
+    fn assemble(
+        db: GestureDb<D>,
+        db_id: String,
         model_bytes: &[u8],
         model_name: &str,
     ) -> Result<Self, LoadError> {
@@ -449,7 +468,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             }
         }
         let database_info = DatabaseInfo {
-            id: db.content_id(),
+            id: db_id,
             gestures: db.len(),
             parameters: db
                 .meta()
