@@ -11,7 +11,7 @@ use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
 use crate::builtin::{self, Source};
 use crate::db::{DbError, GestureDb, TableBytes};
 use crate::digest::sha256_id;
-use crate::gemaps::{Extractor, FeatureSet, SampleRange};
+use crate::gemaps::{ClipFrames, Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
@@ -550,15 +550,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         // The database's rate by default, within the range a request may ask for.
         let fps = request.fps.unwrap_or_else(|| snap_fps(self.db.meta().fps));
 
-        // The clip's GeMAPS frame analysis does not depend on the slots, so it runs alongside
-        // the pitch tracking.
-        let (tracker, extractor) = (&self.tracker, &self.extractor);
-        let (track, frames) = info_span!("pitch_and_frames").in_scope(|| {
-            rayon::join(
-                || tracker.track(clip.samples()),
-                || extractor.clip_frames(clip.samples()),
-            )
-        });
+        let (track, frames) = info_span!("pitch_and_frames").in_scope(|| self.analyse(clip));
         let timing = info_span!("timing").in_scope(|| slots(&track, duration_s, request))?;
         let windows = feature_windows(&timing.slots, clip.samples().len());
         let features = info_span!("features").in_scope(|| {
@@ -595,6 +587,18 @@ impl<D: AsRef<[u8]>> Engine<D> {
             schedule.map_err(PipelineError::internal("schedule"))?,
             motion,
         ))
+    }
+
+    /// The clip's pitch track and its GeMAPS frame analysis, side by side: the frames do not
+    /// depend on the slots the pitch peaks give.
+    fn analyse(&self, clip: &Clip) -> (crate::pitch::PitchTrack, ClipFrames)
+    where
+        D: Sync,
+    {
+        rayon::join(
+            || self.tracker.track(clip.samples()),
+            || self.extractor.clip_frames(clip.samples()),
+        )
     }
 
     /// The request's settings checked, the audio decoded, then [`run`](Self::run).

@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::helpers::{assert_gltf_valid, binary, example_wav, run_cli as run, stderr_last_line};
+use crate::helpers::{
+    assert_gltf_valid, binary, example_wav, run_cli as run, run_cli_ok as run_ok, stderr_last_line,
+};
 
 fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.path().join(name);
@@ -12,12 +14,7 @@ fn write_temp(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> PathBuf {
 
 #[test]
 fn pitch_writes_one_csv_row_per_praat_frame() {
-    let output = run(&["pitch", example_wav().to_str().unwrap()]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let output = run_ok(&["pitch", example_wav().to_str().unwrap()]);
     let csv = String::from_utf8(output.stdout).unwrap();
     let mut lines = csv.lines();
     assert_eq!(lines.next(), Some("time,f0"));
@@ -50,17 +47,12 @@ fn pitch_writes_one_csv_row_per_praat_frame() {
 fn timing_writes_peaks_and_slots_as_json() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("timing.json");
-    let output = run(&[
+    let output = run_ok(&[
         "timing",
         example_wav().to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     assert!(output.stdout.is_empty());
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let peaks = json["peaks"].as_array().unwrap();
@@ -364,12 +356,7 @@ fn generate_runs_from_any_directory_on_every_format_and_on_stdin() {
 
 #[test]
 fn db_inspect_and_verify_name_the_builtin_database() {
-    let output = run(&["db", "verify", "@builtin"]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let output = run_ok(&["db", "verify", "@builtin"]);
     assert!(String::from_utf8_lossy(&output.stdout).starts_with("ok: @builtin: "));
     let output = run(&["db", "inspect", "@builtin", "--json"]);
     assert!(output.status.success());
@@ -381,17 +368,12 @@ fn db_inspect_and_verify_name_the_builtin_database() {
 fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
     let dir = tempfile::tempdir().unwrap();
     let standard = dir.path().join("standard.bvh");
-    let output = run(&[
+    run_ok(&[
         "generate",
         example_wav().to_str().unwrap(),
         "-o",
         standard.to_str().unwrap(),
     ]);
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
     let on_standard =
         expressgesture::motion::bvh::parse(&std::fs::read(&standard).unwrap()).unwrap();
     // The standard rig, its root's offset aside (the root's position channels carry it).
@@ -430,7 +412,7 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
     // `generate --rig RIG -o OUT.bvh`, read back.
     let on = |rig: &Path, name: &str| {
         let out = dir.path().join(name);
-        let output = run(&[
+        run_ok(&[
             "generate",
             example_wav().to_str().unwrap(),
             "--rig",
@@ -438,11 +420,6 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
             "-o",
             out.to_str().unwrap(),
         ]);
-        assert!(
-            output.status.success(),
-            "{}",
-            String::from_utf8_lossy(&output.stderr)
-        );
         expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap()
     };
     let rig_path = crate::helpers::fixture("motion", "cmu_daz_apose.bvh");

@@ -58,6 +58,17 @@ pub fn run_cli(args: &[&str]) -> Output {
     binary().args(args).output().expect("the binary runs")
 }
 
+/// Runs the binary with `args`, failing the test with its stderr unless it exits 0.
+pub fn run_cli_ok(args: &[&str]) -> Output {
+    let output = run_cli(args);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 /// The last line on stderr: where the CLI puts its one-line `error: …`.
 pub fn stderr_last_line(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr)
