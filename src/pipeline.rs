@@ -11,7 +11,7 @@ use crate::audio::{ANALYSIS_RATE_HZ, AudioError, Clip, DecodeLimits};
 use crate::builtin::{self, Source};
 use crate::db::{DbError, GestureDb, TableBytes};
 use crate::digest::sha256_id;
-use crate::gemaps::{Extractor, FeatureSet, SampleRange};
+use crate::gemaps::{ClipFrames, Extractor, FeatureSet, SampleRange};
 use crate::lanes::{LaneSizes, Lanes};
 use crate::matching::{self, MatchMode, PlanSettings, RankIndex, StrokeColumns, Table};
 use crate::model::{Model, ModelKind};
@@ -354,8 +354,8 @@ impl<D: AsRef<[u8]>> std::fmt::Debug for Engine<D> {
 }
 
 impl Engine<TableBytes> {
-    /// Opens the database (a file through a memory map, or the built-in one; full checksum
-    /// verification either way) and the model.
+    /// Opens the database (a file through a memory map, fully verified; or the built-in one,
+    /// verified and hashed when the binary was built) and the model.
     ///
     /// # Errors
     /// [`LoadError`] naming the file (or `@builtin`) and what is wrong with it.
@@ -366,7 +366,15 @@ impl Engine<TableBytes> {
             source,
         };
         let db = crate::db::open_source(&db_source).map_err(db_error)?;
-        db.verify().map_err(db_error)?;
+        // The built-in table is part of the executable: checking and hashing its 36 MB again at
+        // every start would cost a tenth of a `generate` run (`builtin`'s tests check it once).
+        let db_id = match &db_source {
+            Source::BuiltIn => builtin::DATABASE_ID.to_owned(),
+            Source::File(_) => {
+                db.verify().map_err(db_error)?;
+                db.content_id()
+            }
+        };
         let model_file;
         let (model_bytes, name): (&[u8], String) = match &model_source {
             Source::BuiltIn => (
@@ -385,7 +393,7 @@ impl Engine<TableBytes> {
                 (&model_file, name)
             }
         };
-        Self::from_parts(db, model_bytes, &name).map_err(|e| match e {
+        Self::assemble(db, db_id, model_bytes, &name).map_err(|e| match e {
             LoadError::Model { message, .. } => LoadError::Model {
                 path: model_source.to_string(),
                 message,
@@ -408,6 +416,17 @@ impl<D: AsRef<[u8]>> Engine<D> {
     /// animated.
     pub fn from_parts(
         db: GestureDb<D>,
+        model_bytes: &[u8],
+        model_name: &str,
+    ) -> Result<Self, LoadError> {
+        let db_id = db.content_id();
+        Self::assemble(db, db_id, model_bytes, model_name)
+    }
+
+    /// [`from_parts`](Self::from_parts) with the database's content id already known.
+    fn assemble(
+        db: GestureDb<D>,
+        db_id: String,
         model_bytes: &[u8],
         model_name: &str,
     ) -> Result<Self, LoadError> {
@@ -449,7 +468,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
             }
         }
         let database_info = DatabaseInfo {
-            id: db.content_id(),
+            id: db_id,
             gestures: db.len(),
             parameters: db
                 .meta()
@@ -531,15 +550,7 @@ impl<D: AsRef<[u8]>> Engine<D> {
         // The database's rate by default, within the range a request may ask for.
         let fps = request.fps.unwrap_or_else(|| snap_fps(self.db.meta().fps));
 
-        // The clip's GeMAPS frame analysis does not depend on the slots, so it runs alongside
-        // the pitch tracking.
-        let (tracker, extractor) = (&self.tracker, &self.extractor);
-        let (track, frames) = info_span!("pitch_and_frames").in_scope(|| {
-            rayon::join(
-                || tracker.track(clip.samples()),
-                || extractor.clip_frames(clip.samples()),
-            )
-        });
+        let (track, frames) = info_span!("pitch_and_frames").in_scope(|| self.analyse(clip));
         let timing = info_span!("timing").in_scope(|| slots(&track, duration_s, request))?;
         let windows = feature_windows(&timing.slots, clip.samples().len());
         let features = info_span!("features").in_scope(|| {
@@ -576,6 +587,18 @@ impl<D: AsRef<[u8]>> Engine<D> {
             schedule.map_err(PipelineError::internal("schedule"))?,
             motion,
         ))
+    }
+
+    /// The clip's pitch track and its GeMAPS frame analysis, side by side: the frames do not
+    /// depend on the slots the pitch peaks give.
+    fn analyse(&self, clip: &Clip) -> (crate::pitch::PitchTrack, ClipFrames)
+    where
+        D: Sync,
+    {
+        rayon::join(
+            || self.tracker.track(clip.samples()),
+            || self.extractor.clip_frames(clip.samples()),
+        )
     }
 
     /// The request's settings checked, the audio decoded, then [`run`](Self::run).
