@@ -589,6 +589,27 @@ impl<D: AsRef<[u8]>> Engine<D> {
         ))
     }
 
+    /// The audio decoded and run, then its animation written by `write`: all of it on one lane
+    /// (both [`GestureService`] calls, which differ only in the writer).
+    fn generate_then(
+        &self,
+        audio: &[u8],
+        request: &GenerateRequest,
+        write: impl FnOnce(&Motion, &Schedule) -> Result<Option<Vec<u8>>, PipelineError> + Send,
+    ) -> Result<Generated, PipelineError>
+    where
+        D: Sync,
+    {
+        self.lanes.run(|| {
+            let (schedule, motion) = self.decode_and_run(audio, request)?;
+            let animation = write(&motion, &schedule)?;
+            Ok(Generated {
+                schedule,
+                animation,
+            })
+        })
+    }
+
     /// The clip's pitch track and its GeMAPS frame analysis, side by side: the frames do not
     /// depend on the slots the pitch peaks give.
     fn analyse(&self, clip: &Clip) -> (crate::pitch::PitchTrack, ClipFrames)
@@ -833,18 +854,10 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         request: &GenerateRequest,
         animation: Option<AnimationFormat>,
     ) -> Result<Generated, PipelineError> {
-        // Decoding, the pipeline and the animation writer all run on one lane.
-        if !Lanes::on_a_lane() {
-            return self.lanes.run(|| self.generate(audio, request, animation));
-        }
-        let (schedule, motion) = self.decode_and_run(audio, request)?;
-        let animation = match animation {
-            Some(format) => Some(self.render(&motion, &schedule, format)?),
-            None => None,
-        };
-        Ok(Generated {
-            schedule,
-            animation,
+        self.generate_then(audio, request, |motion, schedule| {
+            animation
+                .map(|format| self.render(motion, schedule, format))
+                .transpose()
         })
     }
 
@@ -862,18 +875,11 @@ impl<D: AsRef<[u8]> + Send + Sync + 'static> GestureService for Engine<D> {
         request: &GenerateRequest,
         character: &Character,
     ) -> Result<Generated, PipelineError> {
-        if !Lanes::on_a_lane() {
-            return self
-                .lanes
-                .run(|| self.generate_on_character(audio, request, character));
-        }
-        let (schedule, motion) = self.decode_and_run(audio, request)?;
-        let animation = character
-            .write_bvh(&motion)
-            .map_err(PipelineError::internal("retargeting onto the character"))?;
-        Ok(Generated {
-            schedule,
-            animation: Some(animation.into_bytes()),
+        self.generate_then(audio, request, |motion, _| {
+            let bvh = character
+                .write_bvh(motion)
+                .map_err(PipelineError::internal("retargeting onto the character"))?;
+            Ok(Some(bvh.into_bytes()))
         })
     }
 
