@@ -430,8 +430,10 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
 #[derive(Debug, Args)]
 struct SegmentArgs {
     /// A BVH file, or a CSV of wrist positions whose header names `time` (or `timestamp`) and
-    /// `lx,ly,lz,rx,ry,rz` (or `lwx,lwy,lwz,rwx,rwy,rwz`); other columns are ignored. Positions
-    /// in any unit, body-relative, Y up. Irregular time steps are resampled to the median step.
+    /// `lx,ly,lz,rx,ry,rz` (or `lwx,lwy,lwz,rwx,rwy,rwz`); other columns are ignored, except the
+    /// spine `sx,sy,sz`, which the wrists are taken relative to when all three are present.
+    /// Positions in any unit, body-relative (or with the spine given), Y up (see `--y-down`).
+    /// Irregular time steps are resampled to the median step.
     input: PathBuf,
     /// What a wrist CSV's time column counts: `s`, `ms`, or `clock` (`[H]MMSSmmm` digits, as in
     /// the UCI gesture-phase files). The strokes are written on the same clock in the same unit:
@@ -443,6 +445,10 @@ struct SegmentArgs {
     /// longer gap is refused.
     #[arg(long, default_value_t = segment::WristCsvSettings::default().max_gap_s)]
     max_gap_s: f64,
+    /// A wrist CSV's Y axis points down, as in a Kinect's image axes (the UCI gesture-phase
+    /// files): Y is negated on reading, so that the rest position is found among the lowest hands.
+    #[arg(long)]
+    y_down: bool,
     /// Write the CSV here (atomically) instead of stdout.
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -676,6 +682,7 @@ fn segment(args: &SegmentArgs) -> Result<(), Failure> {
     let settings = segment::WristCsvSettings {
         time_unit: args.time_unit,
         max_gap_s: args.max_gap_s,
+        y_down: args.y_down,
     };
     let recording = wrist_recording(&bytes, &settings)
         .with_context(|| format!("{}", path.display()))
@@ -690,6 +697,12 @@ fn segment(args: &SegmentArgs) -> Result<(), Failure> {
             r.max_step_s * 1000.0,
             r.frames,
             r.step_s * 1000.0
+        );
+    }
+    if recording.relative_to_spine {
+        tracing::info!(
+            "{}: wrists taken relative to the spine columns sx,sy,sz",
+            path.display()
         );
     }
     let strokes = segment::auto_strokes(&recording.track, &AutoStrokeSettings::default());
@@ -759,6 +772,7 @@ fn wrist_recording(
         start_s: 0.0,
         time_unit: segment::TimeUnit::Seconds,
         resampled: None,
+        relative_to_spine: false,
     })
 }
 

@@ -5,11 +5,16 @@
 //!
 //! - time: `time` or `timestamp`, counted in a [`TimeUnit`] the caller names (seconds,
 //!   milliseconds, or a clock written as `[H]MMSSmmm` digits, as in the UCI gesture-phase files);
-//! - left wrist `lx,ly,lz` (or `lwx,lwy,lwz`), right wrist `rx,ry,rz` (or `rwx,rwy,rwz`).
+//! - left wrist `lx,ly,lz` (or `lwx,lwy,lwz`), right wrist `rx,ry,rz` (or `rwx,rwy,rwz`);
+//! - optionally the spine `sx,sy,sz`, as a Kinect export has it: when all three are present the
+//!   wrists are taken relative to it row by row, which puts a track recorded in the sensor's
+//!   coordinates into the body frame the detector expects.
 //!
 //! Positions may be in any unit (metres, centimetres, Kinect units):
 //! [`auto_strokes`](super::auto_strokes) measures speed relative to the recording's own speed
-//! distribution. Times must increase. Sensors drop and jitter frames, and the detector's
+//! distribution. They are body-relative (or the spine is given) with Y up, or Y down when
+//! [`WristCsvSettings::y_down`] says so (a Kinect's image axes), since the detector finds the
+//! rest position among the lowest hands. Times must increase. Sensors drop and jitter frames, and the detector's
 //! durations count frames, so a recording whose steps are not uniform (within 1 % of the median
 //! step) is resampled to its median step by linear interpolation; a gap longer than
 //! [`WristCsvSettings::max_gap_s`] is refused, because interpolation would invent the motion in
@@ -21,7 +26,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use super::WristTrack;
-use crate::csv_records::{Records, SyntaxError};
+use crate::csv_records::{Field, Records, SyntaxError};
 
 /// How far a time step may stray from the median step, relative to it, before the recording is
 /// resampled.
@@ -137,6 +142,8 @@ pub struct WristCsvSettings {
     pub time_unit: TimeUnit,
     /// The longest step between two rows, in seconds, that resampling may bridge.
     pub max_gap_s: f64,
+    /// The Y axis points down (a Kinect's image axes): Y is negated on reading.
+    pub y_down: bool,
 }
 
 impl Default for WristCsvSettings {
@@ -146,6 +153,7 @@ impl Default for WristCsvSettings {
         Self {
             time_unit: TimeUnit::Seconds,
             max_gap_s: 0.5,
+            y_down: false,
         }
     }
 }
@@ -161,6 +169,8 @@ pub struct WristRecording {
     pub time_unit: TimeUnit,
     /// How the rows were resampled, when their steps were not uniform.
     pub resampled: Option<Resampling>,
+    /// The wrists were taken relative to the spine columns `sx,sy,sz`.
+    pub relative_to_spine: bool,
 }
 
 impl WristRecording {
@@ -214,6 +224,17 @@ pub enum WristCsvErrorKind {
         /// The header row as read.
         found: String,
         /// The first column not found.
+        missing: &'static str,
+    },
+    /// The header names some of the spine columns but not all three.
+    #[error(
+        "expected the spine columns sx,sy,sz together (the wrists are taken relative to them), \
+         found `{found}` without `{missing}`"
+    )]
+    IncompleteSpine {
+        /// The header row as read.
+        found: String,
+        /// The first spine column not found.
         missing: &'static str,
     },
     /// The header names a needed column twice.
@@ -335,6 +356,32 @@ const NEEDED: [(&str, &[&str]); 7] = [
     ("rz", &["rz", "rwz"]),
 ];
 
+/// The spine columns that, all three present, make the wrists relative to the spine.
+const SPINE: [(&str, &[&str]); 3] = [("sx", &["sx"]), ("sy", &["sy"]), ("sz", &["sz"])];
+
+/// Where the header names a column of `aliases`, or `None`.
+///
+/// # Errors
+/// [`WristCsvErrorKind::DuplicateColumn`] when it is named twice.
+fn find_column(record: &[Field], aliases: &[&str]) -> Result<Option<usize>, WristCsvError> {
+    let mut found = record.iter().enumerate().filter(|(_, f)| {
+        aliases
+            .iter()
+            .any(|a| a.eq_ignore_ascii_case(f.text.trim()))
+    });
+    let first = found.next().map(|(i, _)| i);
+    if let Some((_, twice)) = found.next() {
+        return Err(err(
+            twice.line,
+            Some(twice.column),
+            WristCsvErrorKind::DuplicateColumn {
+                name: twice.text.trim().to_owned(),
+            },
+        ));
+    }
+    Ok(first)
+}
+
 /// Parses a wrist-position CSV into a [`WristRecording`] whose track is uniform: at the rows' own
 /// frame rate (1 / the mean step) when their steps are uniform, else resampled to the median step.
 /// Positions are kept as given (see the module doc on units).
@@ -353,40 +400,47 @@ pub fn parse_wrist_csv(
         err(line, None, WristCsvErrorKind::NotUtf8)
     })?;
     let mut records = Records::new(text);
-    let (header_line, width, positions) = match records.next_filled_record() {
+    let (header_line, width, positions, spine) = match records.next_filled_record() {
         None => return Err(err(1, None, WristCsvErrorKind::TooShort { found: 0 })),
         Some(record) => {
             let record = record?;
+            let header = || {
+                let names: Vec<&str> = record.iter().map(|f| f.text.trim()).collect();
+                names.join(",")
+            };
             let mut positions = [0usize; 7];
             for ((name, aliases), position) in NEEDED.iter().zip(&mut positions) {
-                let mut found = record.iter().enumerate().filter(|(_, f)| {
-                    aliases
-                        .iter()
-                        .any(|a| a.eq_ignore_ascii_case(f.text.trim()))
-                });
-                let Some((i, _)) = found.next() else {
-                    let names: Vec<&str> = record.iter().map(|f| f.text.trim()).collect();
-                    return Err(err(
+                *position = find_column(record, aliases)?.ok_or_else(|| {
+                    err(
                         record[0].line,
                         None,
                         WristCsvErrorKind::BadHeader {
-                            found: names.join(","),
+                            found: header(),
                             missing: name,
                         },
-                    ));
-                };
-                if let Some((_, twice)) = found.next() {
+                    )
+                })?;
+            }
+            let mut spine = [None; 3];
+            for (column, (_, aliases)) in spine.iter_mut().zip(SPINE) {
+                *column = find_column(record, aliases)?;
+            }
+            let spine = match spine {
+                [Some(x), Some(y), Some(z)] => Some([x, y, z]),
+                [None, None, None] => None,
+                _ => {
+                    let k = spine.iter().position(Option::is_none).unwrap_or(0);
                     return Err(err(
-                        twice.line,
-                        Some(twice.column),
-                        WristCsvErrorKind::DuplicateColumn {
-                            name: twice.text.trim().to_owned(),
+                        record[0].line,
+                        None,
+                        WristCsvErrorKind::IncompleteSpine {
+                            found: header(),
+                            missing: SPINE[k].0,
                         },
                     ));
                 }
-                *position = i;
-            }
-            (record[0].line, record.len(), positions)
+            };
+            (record[0].line, record.len(), positions, spine)
         }
     };
     // Rows as read: time in seconds on the input's clock, its line, and both wrists.
@@ -408,22 +462,7 @@ pub fn parse_wrist_csv(
         }
         let mut values = [0.0; 7];
         for ((value, &position), (name, _)) in values.iter_mut().zip(&positions).zip(NEEDED) {
-            let field = &record[position];
-            let text = field.text.trim();
-            *value = text
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    err(
-                        field.line,
-                        Some(field.column),
-                        WristCsvErrorKind::BadNumber {
-                            column_name: name,
-                            found: text.to_owned(),
-                        },
-                    )
-                })?;
+            *value = number(&record[position], name)?;
         }
         let time_field = &record[positions[0]];
         let time_s = unit.to_seconds(values[0]).ok_or_else(|| {
@@ -462,9 +501,22 @@ pub fn parse_wrist_csv(
                 ));
             }
         }
+        let origin = match spine {
+            Some(columns) => {
+                let mut origin = [0.0; 3];
+                for ((value, &position), (name, _)) in origin.iter_mut().zip(&columns).zip(SPINE) {
+                    *value = number(&record[position], name)?;
+                }
+                origin
+            }
+            None => [0.0; 3],
+        };
+        let y_sign = if settings.y_down { -1.0 } else { 1.0 };
+        let body =
+            |x: f64, y: f64, z: f64| [x - origin[0], y_sign * (y - origin[1]), z - origin[2]];
         times.push((time_s, line));
-        left.push([values[1], values[2], values[3]]);
-        right.push([values[4], values[5], values[6]]);
+        left.push(body(values[1], values[2], values[3]));
+        right.push(body(values[4], values[5], values[6]));
     }
     if times.len() < 2 {
         return Err(err(
@@ -492,6 +544,7 @@ pub fn parse_wrist_csv(
             start_s,
             time_unit: unit,
             resampled: None,
+            relative_to_spine: spine.is_some(),
         });
     }
     let row_times: Vec<f64> = times.iter().map(|t| t.0).collect();
@@ -524,7 +577,26 @@ pub fn parse_wrist_csv(
             max_step_s: max_step,
             step_s: median_step,
         }),
+        relative_to_spine: spine.is_some(),
     })
+}
+
+/// A cell of column `name` as a finite number.
+fn number(field: &Field, name: &'static str) -> Result<f64, WristCsvError> {
+    let text = field.text.trim();
+    text.parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| {
+            err(
+                field.line,
+                Some(field.column),
+                WristCsvErrorKind::BadNumber {
+                    column_name: name,
+                    found: text.to_owned(),
+                },
+            )
+        })
 }
 
 /// The advice for a gap that reading a `[H]MMSSmmm` clock as milliseconds makes: 40 s and a
@@ -662,6 +734,47 @@ mod tests {
     }
 
     #[test]
+    fn the_spine_columns_make_the_wrists_body_relative_and_y_down_is_turned_up() {
+        let text = "lwx,lwy,lwz,sx,sy,sz,rwx,rwy,rwz,timestamp\n\
+                    5,6,7,4,4,4,6,7,8,1000\n5,6,7,5,5,5,6,7,8,1033\n";
+        let recording = parse_in(text, TimeUnit::Milliseconds).expect("valid");
+        assert!(recording.relative_to_spine);
+        assert_eq!(recording.track.left, vec![[1.0, 2.0, 3.0], [0.0, 1.0, 2.0]]);
+        assert_eq!(recording.track.right[0], [2.0, 3.0, 4.0]);
+        let settings = WristCsvSettings {
+            time_unit: TimeUnit::Milliseconds,
+            y_down: true,
+            ..WristCsvSettings::default()
+        };
+        let flipped = parse_wrist_csv(text.as_bytes(), &settings).expect("valid");
+        assert_eq!(flipped.track.left[0], [1.0, -2.0, 3.0]);
+        // Without the spine, positions are kept as given.
+        assert!(
+            !parse(&format!("{HEADER}0,1,2,3,4,5,6\n0.1,1,2,3,4,5,6\n"))
+                .expect("valid")
+                .relative_to_spine
+        );
+    }
+
+    #[test]
+    fn a_spine_named_in_part_is_refused_with_the_missing_column() {
+        let e = parse("time,lx,ly,lz,rx,ry,rz,sx,sy\n0,0,0,0,0,0,0,0,0\n").expect_err("no sz");
+        assert_eq!(e.line, 1);
+        assert!(
+            matches!(
+                e.kind,
+                WristCsvErrorKind::IncompleteSpine { missing: "sz", .. }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("sx,sy,sz together"), "{e}");
+        let text = "time,lx,ly,lz,rx,ry,rz,sx,sy,sz\n0,0,0,0,0,0,0,0,x,0\n";
+        let e = parse(text).expect_err("bad spine cell");
+        assert_eq!((e.line, e.column), (2, Some(17)));
+        assert!(e.to_string().contains("sy"), "{e}");
+    }
+
+    #[test]
     fn a_header_without_a_wrist_says_what_was_expected() {
         let e = parse("time,lx,ly,lz,rx,ry\n0,0,0,0,0,0\n").expect_err("no rz");
         assert_eq!(e.line, 1);
@@ -716,9 +829,14 @@ mod tests {
 
         #[test]
         fn truncated_files_never_panic(cut in 0usize..200) {
-            let text = format!("{HEADER}0,0,0,0,1,1,1\n0.5,\"1\",2,3,4,5,6\n0.6,1,2,3,4,5,6\n1.0,1,2,3,4,5,6\n");
-            let cut = cut.min(text.len());
-            let _ = parse_wrist_csv(&text.as_bytes()[..cut], &WristCsvSettings::default());
+            let rows = "0,0,0,0,1,1,1\n0.5,\"1\",2,3,4,5,6\n0.6,1,2,3,4,5,6\n1.0,1,2,3,4,5,6\n";
+            let plain = format!("{HEADER}{rows}");
+            let spine = format!("time,lx,ly,lz,rx,ry,rz,sx,sy,sz\n{}", rows.replace('\n', ",1,2,3\n"));
+            for text in [plain, spine] {
+                let cut = cut.min(text.len());
+                let settings = WristCsvSettings { y_down: true, ..WristCsvSettings::default() };
+                let _ = parse_wrist_csv(&text.as_bytes()[..cut], &settings);
+            }
         }
 
         /// Resampled or not, the track spans the rows' time and no more.

@@ -504,7 +504,8 @@ fn segment_refuses_bad_input_with_exit_2_and_one_error_line() {
 }
 
 /// `segment` on the UCI files exactly as distributed (absolute Kinect positions, y down, the
-/// rows' own clock): it resamples them itself and answers on their clock.
+/// rows' own clock): it takes the wrists relative to the spine columns, resamples the rows
+/// itself and answers on their clock.
 #[test]
 fn segment_reads_the_raw_uci_files_on_their_own_clock() {
     let Some(dir) = data_dir() else {
@@ -518,10 +519,15 @@ fn segment_reads_the_raw_uci_files_on_their_own_clock() {
             path.to_str().expect("utf-8 path"),
             "--time-unit",
             "clock",
+            "--y-down",
             "-v",
         ]);
         assert_eq!(code, 0, "{video}: {stderr}");
         assert!(stderr.contains("resampled"), "{video}: {stderr}");
+        assert!(
+            stderr.contains("relative to the spine columns sx,sy,sz"),
+            "{video}: {stderr}"
+        );
         let text = std::fs::read_to_string(&path).expect("readable");
         let stamps: Vec<f64> = text
             .lines()
@@ -540,8 +546,6 @@ fn segment_reads_the_raw_uci_files_on_their_own_clock() {
                     hand: Hand::Both,
                 })
                 .collect();
-        // b3 as distributed has none: its positions are ~10x smaller than the others' and not
-        // body-relative, so its reference speed stays under the "no gestures" floor.
         for s in &strokes {
             assert!(
                 s.start_s >= 0.0 && first + s.end_s <= last,
@@ -550,14 +554,24 @@ fn segment_reads_the_raw_uci_files_on_their_own_clock() {
                 stamps[stamps.len() - 1]
             );
         }
-        let labelled = read_raw(&path).labelled;
-        let m = matches(&strokes, &labelled);
+        // The file as distributed, read by the CLI (spine columns, Y down), is the track the
+        // protocol above builds by hand: the same strokes, printed to the millisecond.
+        let recording = read_raw(&path);
+        let expected = auto_strokes(&recording.track, &AutoStrokeSettings::default());
+        assert_eq!(strokes.len(), expected.len(), "{video}");
+        for (s, e) in strokes.iter().zip(&expected) {
+            assert!(
+                (s.start_s - e.start_s).abs() < 1.5e-3 && (s.end_s - e.end_s).abs() < 1.5e-3,
+                "{video}: {s:?} vs {e:?}"
+            );
+        }
+        let m = matches(&strokes, &recording.labelled);
         println!(
             "{video:8}  {}–{}  {:7}  {m:7}  {:.2}",
             stamps[0],
             stamps[stamps.len() - 1],
             strokes.len(),
-            f1(m, strokes.len(), labelled.len())
+            f1(m, strokes.len(), recording.labelled.len())
         );
     }
 }
