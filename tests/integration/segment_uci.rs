@@ -271,7 +271,8 @@ fn threshold_grid() -> Vec<AutoStrokeSettings> {
 }
 
 /// Leave one person out: thresholds chosen on one person (the best of the grid by mean F1 over
-/// their videos), scored on the other. Printed per person beside the in-person score.
+/// their videos), scored on the other. Printed per person beside the in-person score, with every
+/// setting's score on each person (docs/segmentation.md §3 reads them).
 #[test]
 fn thresholds_chosen_on_one_person_are_scored_on_the_other() {
     let Some(dir) = data_dir() else {
@@ -280,36 +281,74 @@ fn thresholds_chosen_on_one_person_are_scored_on_the_other() {
     };
     let recordings = read_all(&dir);
     let grid = threshold_grid();
-    let best_on = |videos: &[&str]| -> (usize, f64) {
-        let scores: Vec<f64> = grid
-            .iter()
-            .map(|s| mean_f1(&recordings, videos, s))
-            .collect();
+    let people: Vec<Vec<f64>> = PEOPLE
+        .iter()
+        .map(|(_, videos)| {
+            grid.iter()
+                .map(|s| mean_f1(&recordings, videos, s))
+                .collect()
+        })
+        .collect();
+    let best = |k: usize| -> usize {
+        let scores = &people[k];
         let mut best = 0;
         for (i, &s) in scores.iter().enumerate() {
             if s > scores[best] {
                 best = i;
             }
         }
-        (best, scores[best])
+        best
     };
-    println!("built on  scored on  settings (enter, core, min, max)  F1 built-on  F1 held-out");
-    for (k, (person, videos)) in PEOPLE.iter().enumerate() {
-        let (other, other_videos) = PEOPLE[1 - k];
-        let (best, built_on) = best_on(other_videos);
-        let s = &grid[best];
-        let held_out = mean_f1(&recordings, videos, s);
-        let (_, own_best) = best_on(videos);
+    println!("settings (enter, core, min, max)  F1 on A  F1 on B");
+    for (i, s) in grid.iter().enumerate() {
         println!(
-            "{other:8}  {person:9}  {:.2}, {:.2}, {:.1}, {:4}            {built_on:.3}        \
-             {held_out:.3}   (best on {person} itself: {own_best:.3})",
-            s.enter_speed, s.core_distance, s.min_stroke_s, s.max_stroke_s
+            "{:.2}, {:.2}, {:.1}, {:4}              {:.3}    {:.3}",
+            s.enter_speed,
+            s.core_distance,
+            s.min_stroke_s,
+            s.max_stroke_s,
+            people[0][i],
+            people[1][i]
+        );
+    }
+    let b_not_below_a = (0..grid.len())
+        .filter(|&i| people[1][i] >= people[0][i])
+        .count();
+    println!(
+        "settings scoring B at least as high as A: {b_not_below_a} of {}\n",
+        grid.len()
+    );
+    println!("built on  scored on  settings (enter, core, min, max)  F1 built-on  F1 held-out");
+    let mut held_out_vs_built_on = [(0.0, 0.0); 2];
+    for (k, (person, videos)) in PEOPLE.iter().enumerate() {
+        let other = 1 - k;
+        let chosen = best(other);
+        let s = &grid[chosen];
+        let (built_on, held_out) = (people[other][chosen], people[k][chosen]);
+        held_out_vs_built_on[k] = (held_out, built_on);
+        println!(
+            "{:8}  {person:9}  {:.2}, {:.2}, {:.1}, {:4}            {built_on:.3}        \
+             {held_out:.3}   (best on {person} itself: {:.3})",
+            PEOPLE[other].0,
+            s.enter_speed,
+            s.core_distance,
+            s.min_stroke_s,
+            s.max_stroke_s,
+            people[k][best(k)]
         );
         for (video, recording) in recordings.iter().filter(|(v, _)| videos.contains(v)) {
             let (m, p, l) = counts(recording, s);
             println!("    {video}: F1 {:.2}", f1(m, p, l));
         }
     }
+    // Built on B, A held out does not do worse than B itself (0.261 against 0.210). The other
+    // direction does not hold for any setting of the grid (printed above): B scores below A
+    // whatever the thresholds, as docs/segmentation.md §3 explains.
+    let (a_held_out, b_built_on) = held_out_vs_built_on[0];
+    assert!(
+        a_held_out >= b_built_on,
+        "built on B: A held out scored {a_held_out:.3}, below B's own {b_built_on:.3}"
+    );
 }
 
 #[test]
