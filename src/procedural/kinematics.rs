@@ -400,7 +400,11 @@ impl Poser {
             let palm_now = apply(&align, &arm.palm_bind);
             let (s, c) = arm_pose.palm_deg.to_radians().sin_cos();
             let wanted = add(&scale(&self.up, -c), &scale(&self.lateral, -arm.side * s));
-            let twist = signed_angle_about(&fore, &palm_now, &wanted);
+            let twist = signed_angle_about(
+                &fore,
+                &palm_now,
+                &palm_target(&wanted, &fore, &self.forward),
+            );
             let hand = mul(&mul(&rotation_about(&fore, twist), &align), &arm.hand_bind);
             let parent = self.skeleton.joints()[arm.wrist]
                 .parent
@@ -493,6 +497,28 @@ impl Poser {
 pub fn elbow_circle(l1: f64, l2: f64, d: f64) -> (f64, f64) {
     let cos = ((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * d)).clamp(-1.0, 1.0);
     (l1 * cos, l1 * (1.0 - cos * cos).sqrt())
+}
+
+/// Where the forearm points within this cosine of the asked palm direction (or of its
+/// opposite), the palm direction starts to lean toward [`palm_target`]'s fallback.
+const PALM_FALLBACK_FROM: f64 = 0.6;
+/// How far toward the fallback the palm turns when the forearm points exactly along the asked
+/// palm direction (then the fallback alone decides it).
+const PALM_FALLBACK_WEIGHT: f64 = 0.5;
+
+/// The direction the palm is turned toward about the forearm `fore`: the asked direction
+/// `wanted`, blended with a fallback as the forearm comes to point along it. Across a forearm
+/// parallel to `wanted` the asked direction has no length left, and without the blend the hand
+/// spun half a turn within two or three frames as the forearm passed by (a forearm across the
+/// chest with the palm asked to face the midline). The fallback is to face the body when the
+/// forearm points along `wanted` and to face forward when it points against it: every smooth
+/// choice leaves some forearm direction undefined (hairy ball), and these two put it where the
+/// forearm points backward, into the body, which the arms of a talking gesture do not do.
+fn palm_target(wanted: &Vec3, fore: &Vec3, forward: &Vec3) -> Vec3 {
+    let along = dot(wanted, fore);
+    let x = ((along.abs() - PALM_FALLBACK_FROM) / (1.0 - PALM_FALLBACK_FROM)).clamp(0.0, 1.0);
+    let weight = PALM_FALLBACK_WEIGHT * x * x * (3.0 - 2.0 * x);
+    add(wanted, &scale(forward, -weight * along.signum()))
 }
 
 /// The angle (radians) of the rotation about `axis` taking `from` closest to `to`, both taken

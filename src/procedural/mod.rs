@@ -166,6 +166,10 @@ pub const SPEAKER: &str = "procedural";
 /// emphatic peaks reach about twice that).
 pub const MAX_STROKE_PEAK_M_S: f64 = 2.4;
 
+/// Fastest turn of the palm a stroke may plan, degrees per second: a palm-up presentation
+/// turning 110° in 0.2 s peaked at 1,800°/s, a flick, where people turn the hand over gently.
+pub const MAX_STROKE_PALM_DEG_S: f64 = 720.0;
+
 /// Fastest mean speed of a preparation or retraction, m/s.
 const MAX_TRANSITION_MEAN_M_S: f64 = 0.8;
 
@@ -738,16 +742,20 @@ impl Gesture {
     }
 
     /// Lengthens the stroke until its planned peak wrist speed is within
-    /// [`MAX_STROKE_PEAK_M_S`].
+    /// [`MAX_STROKE_PEAK_M_S`] and its palm turns no faster than [`MAX_STROKE_PALM_DEG_S`].
     fn slow_to_peak_cap(&mut self) {
-        let peak = self
+        let over = self
             .arms
             .iter()
             .flatten()
-            .map(|plan| path_peak_speed(plan, self.stroke_s))
+            .map(|plan| {
+                let peak = path_peak_speed(plan, self.stroke_s);
+                let palm = palm_peak_speed(plan, self.stroke_s);
+                (peak / MAX_STROKE_PEAK_M_S).max(palm / MAX_STROKE_PALM_DEG_S)
+            })
             .fold(0.0, f64::max);
-        if peak > MAX_STROKE_PEAK_M_S {
-            self.stroke_s *= peak / MAX_STROKE_PEAK_M_S;
+        if over > 1.0 {
+            self.stroke_s *= over;
         }
     }
 }
@@ -831,6 +839,25 @@ fn path_peak_speed(plan: &ArmPlan, stroke_s: f64) -> f64 {
             let p = m.at(&prev, i as f64 / STEPS as f64).wrist;
             peak = peak.max(norm(&sub(&p, &last)) / dt);
             last = p;
+        }
+        prev = m.to;
+    }
+    peak
+}
+
+/// The fastest turn of the palm direction along a plan performed in `stroke_s` seconds,
+/// degrees per second, sampled finely.
+fn palm_peak_speed(plan: &ArmPlan, stroke_s: f64) -> f64 {
+    const STEPS: usize = 400;
+    let mut prev = plan.start;
+    let mut peak: f64 = 0.0;
+    for m in &plan.moves {
+        let dt = m.share * stroke_s / STEPS as f64;
+        let mut last = m.at(&prev, 0.0).palm_deg;
+        for i in 1..=STEPS {
+            let palm = m.at(&prev, i as f64 / STEPS as f64).palm_deg;
+            peak = peak.max((palm - last).abs() / dt);
+            last = palm;
         }
         prev = m.to;
     }
@@ -1116,6 +1143,33 @@ mod tests {
                 assert!(peak < MAX_STROKE_PEAK_M_S * 1.15, "peak {peak} m/s");
             }
         }
+    }
+
+    #[test]
+    fn hands_turn_at_the_pace_of_a_talking_hand() {
+        // Before the palm's fallback toward the body, 4 % of gestures spun a hand half a turn
+        // within two or three frames (3,000–5,400°/s) where the forearm passed along the asked
+        // palm direction; after it the fastest of 2,100 gestures turns 1,420°/s.
+        let (rig, roles, _) = standard();
+        let g = small(300, 11);
+        let skeleton = rig.skeleton();
+        let mut fk = crate::motion::fk::ForwardKinematics::new(skeleton);
+        let mut peak: f64 = 0.0;
+        for (_, take) in &g.takes {
+            let mut previous: Option<[glam::DQuat; 2]> = None;
+            for f in 0..take.frames() {
+                fk.pose(skeleton, take.frame(f));
+                let hands = [roles.left.wrist, roles.right.wrist]
+                    .map(|j| glam::DQuat::from_mat3(&fk.rotations()[j]));
+                if let Some(before) = previous {
+                    for (a, b) in before.iter().zip(&hands) {
+                        peak = peak.max(a.angle_between(*b).to_degrees() * take.fps());
+                    }
+                }
+                previous = Some(hands);
+            }
+        }
+        assert!(peak < 1500.0, "a hand turned {peak:.0}°/s");
     }
 
     #[test]
