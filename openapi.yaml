@@ -147,8 +147,24 @@ paths:
         default), in memory: beyond that the least recently stored is evicted, and `rig=ID` then
         answers 404 `unknown_rig` (upload it again). Files are limited to `--max-rig-mib` (16 MiB
         by default).
+
+        Joints that names and structure do not find are named by the query parameters
+        (`?left_wrist=Gripper_A&right_wrist=Gripper_B`; the other roles then follow from the
+        structure). With any of them given, `id` is the SHA-256 of the bytes followed by one line
+        `\nkey=name` per named role, in the order listed, so the same file named differently is
+        another character. An empty value or an unknown parameter is a 400
+        `invalid_parameter`; a name the skeleton lacks a 422 `not_humanoid` naming it.
       parameters:
         - $ref: '#/components/parameters/RequestId'
+        - {name: hips, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The hips (pelvis) joint.'}
+        - {name: left_clavicle, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The left clavicle joint.'}
+        - {name: left_shoulder, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The left upper-arm joint.'}
+        - {name: left_elbow, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The left elbow (forearm) joint.'}
+        - {name: left_wrist, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The left wrist (hand) joint.'}
+        - {name: right_clavicle, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The right clavicle joint.'}
+        - {name: right_shoulder, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The right upper-arm joint.'}
+        - {name: right_elbow, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The right elbow (forearm) joint.'}
+        - {name: right_wrist, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The right wrist (hand) joint.'}
       requestBody:
         required: true
         description: The character file (BVH, GLB or glTF JSON).

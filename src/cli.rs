@@ -339,6 +339,10 @@ struct GenerateArgs {
     /// output only.
     #[arg(long, value_name = "FILE")]
     rig: Option<PathBuf>,
+    /// JSON joint-name map for --rig, for a skeleton whose names no convention covers:
+    /// `{"left_wrist": "Hand_L", …}` (keys hips, left_/right_ clavicle, shoulder, elbow, wrist).
+    #[arg(long, value_name = "FILE", requires = "rig")]
+    joint_map: Option<PathBuf>,
     /// The gesture database file, or @builtin for the one compiled in.
     #[arg(long, env = "EXPRESSGESTURE_DB", default_value = BUILTIN, value_name = "FILE")]
     db: Source,
@@ -349,12 +353,17 @@ struct GenerateArgs {
     tuning: TuningArgs,
 }
 
-/// The character of `--rig FILE`, read and checked before any other work.
-fn read_character(path: &Path) -> Result<motion::character::Character, Failure> {
+/// The character of `--rig FILE` (its joints named by `--joint-map`), read and checked before
+/// any other work.
+fn read_character(
+    path: &Path,
+    joint_map: Option<&Path>,
+) -> Result<motion::character::Character, Failure> {
+    let map = read_joint_map(joint_map)?;
     let bytes = std::fs::read(path)
         .with_context(|| format!("--rig {}: cannot read the file", path.display()))
         .map_err(Failure::Input)?;
-    motion::character::Character::read(&bytes)
+    motion::character::Character::read_with(&bytes, &map)
         .with_context(|| format!("--rig {}", path.display()))
         .map_err(Failure::Input)
 }
@@ -371,7 +380,11 @@ fn generate(args: &GenerateArgs) -> Result<(), Failure> {
         )));
     }
     // The user's rig first: a skeleton that cannot be retargeted fails before any work.
-    let character = args.rig.as_deref().map(read_character).transpose()?;
+    let character = args
+        .rig
+        .as_deref()
+        .map(|rig| read_character(rig, args.joint_map.as_deref()))
+        .transpose()?;
     // Loading (which hashes the database file) and decoding are independent: overlap them.
     let (engine, clip) = rayon::join(
         || Engine::load(&args.db, &args.model).map_err(Failure::input),

@@ -774,6 +774,7 @@ fn plan_onto_standard_rig(meta: &crate::db::Metadata) -> Result<Option<Retarget>
         &JointMap::naming(&meta.roles, skeleton),
         &standard,
         &retarget::bind_pose(&standard),
+        &JointMap::default(),
     )
     .map(Some)
     .map_err(|e| e.to_string())

@@ -83,17 +83,28 @@ pub struct Character {
     format: CharacterFormat,
     skeleton: Skeleton,
     reference: Vec<f64>,
+    map: JointMap,
     roles: HumanoidRoles,
 }
 
 impl Character {
-    /// Reads a BVH, GLB or glTF file and checks that the standard rig can be retargeted onto
-    /// its skeleton.
+    /// Reads a BVH, GLB or glTF file, finding its joints by the default names and by
+    /// structure, and checks that the standard rig can be retargeted onto its skeleton.
     ///
     /// # Errors
     /// [`CharacterError`]: unreadable bytes, a skeleton that is not valid, or one whose
     /// humanoid roles cannot be found (the message names the missing role).
     pub fn read(bytes: &[u8]) -> Result<Self, CharacterError> {
+        Self::read_with(bytes, &JointMap::default())
+    }
+
+    /// [`Character::read`] with joints named by `map` (the JSON of a `--joint-map` file):
+    /// for a skeleton whose names no convention covers.
+    ///
+    /// # Errors
+    /// As [`Character::read`]; a name in `map` that the skeleton lacks is a
+    /// [`CharacterError::NotHumanoid`] naming it.
+    pub fn read_with(bytes: &[u8], map: &JointMap) -> Result<Self, CharacterError> {
         let (format, motion) = match sniff(bytes) {
             CharacterFormat::Bvh => (
                 CharacterFormat::Bvh,
@@ -111,20 +122,20 @@ impl Character {
             &JointMap::default(),
             &skeleton,
             &reference,
+            map,
         )
         .map_err(CharacterError::NotHumanoid)?;
-        let roles = JointMap::default()
-            .resolve_humanoid(&skeleton)
-            .map_err(|error| {
-                CharacterError::NotHumanoid(RetargetError::Roles {
-                    which: "target",
-                    error,
-                })
-            })?;
+        let roles = map.resolve_humanoid(&skeleton).map_err(|error| {
+            CharacterError::NotHumanoid(RetargetError::Roles {
+                which: "target",
+                error,
+            })
+        })?;
         Ok(Self {
             format,
             skeleton,
             reference,
+            map: map.clone(),
             roles,
         })
     }
@@ -156,6 +167,7 @@ impl Character {
             &JointMap::default(),
             &self.skeleton,
             &self.reference,
+            &self.map,
         )
     }
 

@@ -255,12 +255,13 @@ impl Retarget {
             &JointMap::default(),
             target,
             &bind_pose(target),
+            &JointMap::default(),
         )
     }
 
     /// Plans a retargeting from `source` (in the pose `source_reference`, its joints found
-    /// through `source_map`) onto `target` (in its reference pose `target_reference`,
-    /// default joint names).
+    /// through `source_map`) onto `target` (in its reference pose `target_reference`, its joints
+    /// found through `target_map`).
     ///
     /// # Errors
     /// [`RetargetError`] naming the skeleton and what is wrong with it.
@@ -270,6 +271,7 @@ impl Retarget {
         source_map: &JointMap,
         target: &Skeleton,
         target_reference: &[f64],
+        target_map: &JointMap,
     ) -> Result<Self, RetargetError> {
         let roles = |which, map: &JointMap, s: &Skeleton| {
             map.resolve_humanoid(s)
@@ -285,7 +287,7 @@ impl Retarget {
             "target",
             target,
             target_reference,
-            roles("target", &JointMap::default(), target)?,
+            roles("target", target_map, target)?,
         )?;
         let world = DQuat::from_mat3(&(tgt.frame * src.frame.transpose())).normalize();
         let (up, forward) = (tgt.frame.col(1), tgt.frame.col(2));

@@ -116,8 +116,8 @@ pub enum RoleError {
     },
     /// No joint matched the default names for a role.
     #[error(
-        "no joint for the {role}: expected one of {candidates}; name it in a joint map \
-         (--joint-map FILE with {{\"{key}\": \"JointName\"}})"
+        "no joint for the {role}: expected one of {candidates}; name it in a joint map: \
+         {{\"{key}\": \"JointName\"}} in a --joint-map file, or {key}=JointName on POST /v1/rigs"
     )]
     NotFound {
         /// The role.
@@ -224,6 +224,36 @@ pub(crate) fn normalise(name: &str) -> String {
 }
 
 impl JointMap {
+    /// The keys that name joints, in the order of the struct (the JSON keys, and the query
+    /// parameters of `POST /v1/rigs`).
+    pub const NAME_KEYS: [&'static str; 9] = [
+        "hips",
+        "left_clavicle",
+        "left_shoulder",
+        "left_elbow",
+        "left_wrist",
+        "right_clavicle",
+        "right_shoulder",
+        "right_elbow",
+        "right_wrist",
+    ];
+
+    /// The joint name under `key` (one of [`JointMap::NAME_KEYS`]), to set or read.
+    pub fn name_mut(&mut self, key: &str) -> Option<&mut Option<String>> {
+        Some(match key {
+            "hips" => &mut self.hips,
+            "left_clavicle" => &mut self.left_clavicle,
+            "left_shoulder" => &mut self.left_shoulder,
+            "left_elbow" => &mut self.left_elbow,
+            "left_wrist" => &mut self.left_wrist,
+            "right_clavicle" => &mut self.right_clavicle,
+            "right_shoulder" => &mut self.right_shoulder,
+            "right_elbow" => &mut self.right_elbow,
+            "right_wrist" => &mut self.right_wrist,
+            _ => return None,
+        })
+    }
+
     /// Reads a joint map from JSON.
     ///
     /// # Errors
@@ -793,6 +823,18 @@ mod tests {
     fn unknown_keys_in_a_joint_map_are_refused() {
         let e = JointMap::from_json(r#"{"left_hand": "x"}"#).unwrap_err();
         assert!(e.to_string().contains("left_hand"), "{e}");
+    }
+
+    #[test]
+    fn every_name_key_is_a_json_key_of_the_map() {
+        for key in JointMap::NAME_KEYS {
+            let mut map = JointMap::default();
+            *map.name_mut(key).expect("a name key") = Some("J".into());
+            let json = serde_json::to_value(&map).unwrap();
+            assert_eq!(json[key], "J", "{key}");
+            assert_eq!(JointMap::from_json(&json.to_string()).unwrap(), map);
+        }
+        assert!(JointMap::default().name_mut("unit").is_none());
     }
 
     #[test]

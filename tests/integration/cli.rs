@@ -445,6 +445,45 @@ fn generate_writes_the_standard_rig_or_the_users_rig_as_it_is() {
 }
 
 #[test]
+fn a_joint_map_names_the_joints_of_a_rig_no_convention_covers() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = write_temp(&dir, "robot.bvh", &crate::helpers::robot_rig());
+    let map = write_temp(
+        &dir,
+        "map.json",
+        br#"{"left_wrist": "Gripper_A", "right_wrist": "Gripper_B"}"#,
+    );
+    let out = dir.path().join("robot_out.bvh");
+    let (wav, rig, map, out_s) = (
+        example_wav(),
+        rig.to_str().unwrap().to_owned(),
+        map.to_str().unwrap().to_owned(),
+        out.to_str().unwrap().to_owned(),
+    );
+    let without = [
+        "generate",
+        wav.to_str().unwrap(),
+        "--rig",
+        &rig,
+        "-o",
+        &out_s,
+    ];
+    let output = run(&without);
+    assert_eq!(output.status.code(), Some(2));
+    let message = String::from_utf8_lossy(&output.stderr).to_string();
+    assert!(message.contains("in a --joint-map file"), "{message}");
+    let mut with = without.to_vec();
+    with.extend(["--joint-map", &map]);
+    run_ok(&with);
+    let written = expressgesture::motion::bvh::parse(&std::fs::read(&out).unwrap()).unwrap();
+    let rig = expressgesture::motion::bvh::parse(&crate::helpers::robot_rig()).unwrap();
+    assert_eq!(written.skeleton(), rig.skeleton());
+    // A joint map belongs to --rig.
+    let output = run(&["generate", wav.to_str().unwrap(), "--joint-map", &map]);
+    assert_eq!(output.status.code(), Some(2));
+}
+
+#[test]
 fn a_rig_without_arms_is_refused_naming_the_missing_role() {
     let dir = tempfile::tempdir().unwrap();
     let snake = write_temp(

@@ -292,3 +292,23 @@ pub fn unity_apose_glb() -> Vec<u8> {
     };
     expressgesture::motion::glb::write(&motion, &space, &serde_json::json!({})).unwrap()
 }
+
+/// The standard rig with its arm joints renamed to what no naming convention knows (the
+/// wrists `Gripper_A` and `Gripper_B`): a character that needs a joint map.
+pub fn robot_rig() -> Vec<u8> {
+    let text = std::fs::read_to_string(repo("db/rig.bvh")).unwrap();
+    let mut text = text;
+    for (from, to) in [
+        ("LeftShoulder", "Clav_A"),
+        ("RightShoulder", "Clav_B"),
+        ("LeftArm", "Link1_A"),
+        ("RightArm", "Link1_B"),
+        ("LeftForeArm", "Link2_A"),
+        ("RightForeArm", "Link2_B"),
+        ("LeftHand\n", "Gripper_A\n"),
+        ("RightHand\n", "Gripper_B\n"),
+    ] {
+        text = text.replace(&format!("JOINT {from}"), &format!("JOINT {to}"));
+    }
+    text.into_bytes()
+}

@@ -1344,6 +1344,20 @@ fn openapi_error_codes_are_the_servers() {
 }
 
 #[test]
+fn openapi_names_the_joint_parameters_of_post_rigs_as_the_joint_map_does() {
+    let doc = openapi();
+    let names: Vec<String> = doc["paths"]["/v1/rigs"]["post"]["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| resolve(&doc, p))
+        .filter(|p| p["in"] == "query")
+        .map(|p| p["name"].as_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(names, expressgesture::motion::JointMap::NAME_KEYS);
+}
+
+#[test]
 fn openapi_query_parameters_match_the_parser_and_the_engines_ranges() {
     let doc = openapi();
     let operation = &doc["paths"]["/v1/gestures"]["post"];

@@ -1,12 +1,12 @@
 //! `POST /v1/rigs` and `rig=ID` on `POST /v1/gestures` (`docs/architecture.md` §4): a stored
 //! character by content id, BVH on its skeleton, and a specific 4xx for every bad upload.
 
-use expressgesture::digest::sha256_id;
+use expressgesture::digest::{sha256_id, sha256_id_of_parts};
 use expressgesture::motion::bvh;
 use reqwest::StatusCode;
 use serde_json::Value;
 
-use crate::helpers::{TestApp, error_code, fixture, spawn_app, unity_apose_glb};
+use crate::helpers::{TestApp, error_code, fixture, robot_rig, spawn_app, unity_apose_glb};
 use crate::http::{engine, speech_like};
 
 async fn upload(app: &TestApp, body: Vec<u8>) -> reqwest::Response {
@@ -83,6 +83,69 @@ async fn a_glb_rig_is_stored_with_its_joint_names() {
     let on_rig = bvh::parse(&animation.bytes().await.unwrap()).unwrap();
     assert_eq!(on_rig.skeleton().joints()[0].name, "unity:Hips");
     assert_eq!(on_rig.skeleton().joint_count(), 52);
+}
+
+#[tokio::test]
+async fn joints_no_convention_finds_are_named_in_the_query() {
+    let app = spawn_app(engine(), |_| {}).await;
+    let bytes = robot_rig();
+    let post = |query: &'static str| {
+        app.client
+            .post(app.url(&format!("/v1/rigs{query}")))
+            .body(bytes.clone())
+            .send()
+    };
+    // Unnamed, the wrists are not found, and the message says how to name them here.
+    let refused = post("").await.unwrap();
+    assert_eq!(refused.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let body: Value = refused.json().await.unwrap();
+    let message = body["error"]["message"].as_str().unwrap();
+    assert!(
+        message.contains("left_wrist=JointName on POST /v1/rigs"),
+        "{message}"
+    );
+
+    // Named (in any order), the rest follows from the structure.
+    let stored = post("?right_wrist=Gripper_B&left_wrist=Gripper_A")
+        .await
+        .unwrap();
+    assert_eq!(stored.status(), StatusCode::CREATED);
+    let answer: Value = stored.json().await.unwrap();
+    assert_eq!(answer["roles"]["left_wrist"], "Gripper_A");
+    assert_eq!(answer["roles"]["right_elbow"], "Link2_B");
+    let id = answer["id"].as_str().unwrap().to_owned();
+    // The id covers the names: the bytes, then a line per named role in the keys' order.
+    assert_eq!(
+        id,
+        sha256_id_of_parts(&[&bytes, b"\nleft_wrist=Gripper_A\nright_wrist=Gripper_B"])
+    );
+    assert_ne!(id, sha256_id(&bytes));
+    let animation = app
+        .post_wav(
+            &format!("?rig={id}&format=bvh"),
+            speech_like(2.0, 16_000, 1),
+        )
+        .await;
+    assert_eq!(animation.status(), StatusCode::OK);
+    let on_rig = bvh::parse(&animation.bytes().await.unwrap()).unwrap();
+    assert_eq!(on_rig.skeleton(), bvh::parse(&bytes).unwrap().skeleton());
+
+    // A name the skeleton lacks, an empty name and an unknown role are refused, each saying so.
+    let missing = post("?left_wrist=NoSuchJoint&right_wrist=Gripper_B")
+        .await
+        .unwrap();
+    assert_eq!(missing.status(), StatusCode::UNPROCESSABLE_ENTITY);
+    let body: Value = missing.json().await.unwrap();
+    let message = body["error"]["message"].as_str().unwrap();
+    assert!(message.contains("NoSuchJoint"), "{message}");
+    for query in ["?left_wrist=", "?left_hand=Gripper_A"] {
+        let (status, code) = error_code(post(query).await.unwrap()).await;
+        assert_eq!(
+            (status, code.as_str()),
+            (StatusCode::BAD_REQUEST, "invalid_parameter"),
+            "{query}"
+        );
+    }
 }
 
 #[tokio::test]

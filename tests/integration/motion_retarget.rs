@@ -24,6 +24,7 @@ fn bandai_onto(target: &Skeleton, target_reference: &[f64]) -> (Motion, Motion) 
         &JointMap::default(),
         target,
         target_reference,
+        &JointMap::default(),
     )
     .unwrap();
     let out = plan.apply(&source).unwrap();

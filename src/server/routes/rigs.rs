@@ -11,12 +11,28 @@ use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use http_body_util::{BodyExt, LengthLimitError, Limited};
 
-use crate::digest::sha256_id;
+use std::sync::LazyLock;
+
+use crate::digest::sha256_id_of_parts;
+use crate::motion::JointMap;
 use crate::motion::character::{Character, CharacterError};
 use crate::server::error::ApiError;
-use crate::server::negotiate::{self, Format};
+use crate::server::negotiate::{self, Format, QueryParam};
 use crate::server::state::AppState;
 use crate::server::telemetry::Arrival;
+
+/// The query parameters: a joint name for any of the joint map's roles (`left_wrist=Hand_L`),
+/// for a skeleton whose names no convention covers.
+pub static JOINT_NAME_PARAMS: LazyLock<Vec<QueryParam>> = LazyLock::new(|| {
+    JointMap::NAME_KEYS
+        .iter()
+        .map(|&name| QueryParam {
+            name,
+            kind: crate::tuning::Kind::Text,
+            doc: "The skeleton's joint for this role, when names and structure do not find it",
+        })
+        .collect()
+});
 
 /// The handler.
 #[tracing::instrument(name = "store_rig", skip_all)]
@@ -32,7 +48,25 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
         .extensions()
         .get::<Arrival>()
         .map_or_else(std::time::Instant::now, |a| a.0);
-    negotiate::query_pairs(request.uri().query(), &[])?;
+    let names = negotiate::query_pairs(request.uri().query(), &JOINT_NAME_PARAMS)?;
+    let mut map = JointMap::default();
+    // In the order of the table, whatever the query's: the id depends on the names, not on it.
+    let mut named: Vec<(&str, String)> = Vec::with_capacity(names.len());
+    for key in JointMap::NAME_KEYS {
+        let Some((_, value)) = names.iter().find(|(p, _)| p.name == key) else {
+            continue;
+        };
+        if value.trim().is_empty() {
+            return Err(ApiError::InvalidParameter {
+                name: key.to_owned(),
+                message: format!("{key} must name a joint of the skeleton, got an empty value"),
+            });
+        }
+        if let Some(slot) = map.name_mut(key) {
+            *slot = Some(value.clone());
+        }
+        named.push((key, value.clone()));
+    }
     negotiate::negotiate(None, request.headers(), &[Format::Json])?;
     let limit = state.settings().max_rig_bytes;
     let declared = request
@@ -62,8 +96,8 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
         }
         admission
             .run(move || {
-                let id = sha256_id(&bytes);
-                Character::read(&bytes).map(|c| (id, c))
+                let id = rig_id(&bytes, &named);
+                Character::read_with(&bytes, &map).map(|c| (id, c))
             })
             .await
     };
@@ -92,4 +126,14 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
         HeaderValue::from_static(Format::Json.media_type()),
     );
     Ok(response)
+}
+
+/// The id of a stored character: the `sha256:` of the file's bytes, or with joints named, of the
+/// bytes followed by a line `key=name` per named role, in the order of the joint map's keys.
+fn rig_id(bytes: &[u8], named: &[(&str, String)]) -> String {
+    let lines: String = named
+        .iter()
+        .map(|(key, name)| format!("\n{key}={name}"))
+        .collect();
+    sha256_id_of_parts(&[bytes, lines.as_bytes()])
 }
