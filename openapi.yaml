@@ -142,18 +142,19 @@ paths:
         not needed), recognised from the bytes; `Content-Type` is not consulted. Its humanoid
         joints are found from names and structure (Mixamo, Unity Humanoid, Rigify, Bandai, CMU
         conventions). For glTF the skeleton is the first skin's joints in their bind pose (the
-        nodes' rest transforms). The answer's `id` is the SHA-256 of the bytes; uploading the same
-        file again answers the same id. The service keeps at most `--max-rigs` characters (64 by
+        nodes' rest transforms). The answer's `id` is the SHA-256 of the bytes (with joint names
+        given, see below); uploading the same file again answers the same id. The service keeps at most `--max-rigs` characters (64 by
         default), in memory: beyond that the least recently stored is evicted, and `rig=ID` then
         answers 404 `unknown_rig` (upload it again). Files are limited to `--max-rig-mib` (16 MiB
         by default).
 
         Joints that names and structure do not find are named by the query parameters
         (`?left_wrist=Gripper_A&right_wrist=Gripper_B`; the other roles then follow from the
-        structure). With any of them given, `id` is the SHA-256 of the bytes followed by one line
-        `\nkey=name` per named role, in the order listed, so the same file named differently is
-        another character. An empty value or an unknown parameter is a 400
-        `invalid_parameter`; a name the skeleton lacks a 422 `not_humanoid` naming it.
+        structure; surrounding spaces are ignored). With any of them given, `id` is the SHA-256 of
+        the bytes' 32-byte SHA-256 digest followed by one line `\nkey=name` per named role, in the
+        order listed, so the same file named differently is another character. An empty value,
+        one with control characters or an unknown parameter is a 400 `invalid_parameter`; a name
+        the skeleton lacks a 422 `not_humanoid` naming it.
       parameters:
         - $ref: '#/components/parameters/RequestId'
         - {name: hips, in: query, required: false, schema: {type: string, minLength: 1}, description: 'The hips (pelvis) joint.'}
@@ -659,7 +660,7 @@ components:
       type: object
       required: [id, format, joints, roles]
       properties:
-        id: {type: string, description: '`sha256:` and the hex SHA-256 of the uploaded bytes.'}
+        id: {type: string, description: '`sha256:` and the hex SHA-256 of the uploaded bytes, or with joint names given, of their digest and the names (see `POST /v1/rigs`).'}
         format: {type: string, enum: [bvh, glb, gltf]}
         joints: {type: integer, minimum: 1, description: Joints of the skeleton (end sites not counted).}
         roles:

@@ -360,6 +360,14 @@ fn read_character(
     joint_map: Option<&Path>,
 ) -> Result<motion::character::Character, Failure> {
     let map = read_joint_map(joint_map)?;
+    // The character's unit and up axis come from its own proportions (leg length, hips to
+    // head): a map's `unit` and `up`, which `db build` uses, would be ignored here.
+    if map.unit.is_some() || map.up.is_some() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--joint-map for --rig takes joint names only; \"unit\" and \"up\" are found from \
+             the character's own proportions"
+        )));
+    }
     let bytes = std::fs::read(path)
         .with_context(|| format!("--rig {}: cannot read the file", path.display()))
         .map_err(Failure::Input)?;
@@ -967,10 +975,10 @@ fn read_joint_map(path: Option<&Path>) -> Result<motion::JointMap, Failure> {
         return Ok(motion::JointMap::default());
     };
     let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {}", path.display()))
+        .with_context(|| format!("--joint-map {}: cannot read the file", path.display()))
         .map_err(Failure::Input)?;
     motion::JointMap::from_json(&text)
-        .with_context(|| path.display().to_string())
+        .with_context(|| format!("--joint-map {}", path.display()))
         .map_err(Failure::Input)
 }
 

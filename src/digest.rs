@@ -10,6 +10,11 @@ pub fn sha256_id(bytes: &[u8]) -> String {
     sha256_id_of_parts(&[bytes])
 }
 
+/// The bytes' SHA-256 digest itself.
+pub fn sha256(bytes: &[u8]) -> [u8; 32] {
+    sha2::Sha256::digest(bytes).into()
+}
+
 /// [`sha256_id`] of the concatenated `parts`, without concatenating them.
 pub fn sha256_id_of_parts(parts: &[&[u8]]) -> String {
     let mut hasher = sha2::Sha256::new();

@@ -5,7 +5,7 @@
 //! and an optional byte-order mark) a `.gltf`, anything else is read as BVH.
 //!
 //! **BVH** keeps the file's skeleton exactly (hierarchy, names, offsets, channel order); its
-//! reference pose is [`reference_pose`] of the file.
+//! reference pose is [`reference_pose`](retarget::reference_pose) of the file.
 //!
 //! **glTF** (binary or JSON; buffers are not read, so a `.gltf` with external files works too):
 //! the joints of the first skin, each joint's parent the nearest ancestor node that is a joint
@@ -23,7 +23,7 @@
 use glam::{DMat4, DVec3};
 
 use super::bvh::{self, BvhError};
-use super::retarget::{self, Retarget, RetargetError, reference_pose};
+use super::retarget::{self, Retarget, RetargetError, reference_pose_with};
 use super::roles::{HumanoidRoles, JointMap};
 use super::{Channel, Joint, Motion, Skeleton, SkeletonError, rig};
 
@@ -112,7 +112,7 @@ impl Character {
             ),
             format => (format, gltf_skeleton(bytes, format)?),
         };
-        let reference = reference_pose(&motion);
+        let reference = reference_pose_with(&motion, map);
         let skeleton = motion.skeleton().clone();
         let standard = rig::standard_rig();
         // Planning checks everything the retargeter needs: roles, a body to orient by.
@@ -364,6 +364,64 @@ mod tests {
     }
 
     const RIG_BVH: &[u8] = include_bytes!("../../db/rig.bvh");
+
+    /// The Bandai fixture (bones folded along X in its bind pose, so its reference pose is its
+    /// first frame) with the arm joints renamed to names no convention knows.
+    fn renamed_bandai() -> (String, String) {
+        let original =
+            include_str!("../../tests/fixtures/motion/bandai_byebye_chimpira_10fps.bvh").to_owned();
+        let mut renamed = original.clone();
+        for (side, tag) in [("L", "A"), ("R", "B")] {
+            for (from, to) in [
+                ("Shoulder", "Clav"),
+                ("UpperArm", "Link1"),
+                ("LowerArm", "Link2"),
+            ] {
+                renamed = renamed.replace(
+                    &format!("JOINT {from}_{side}\n"),
+                    &format!("JOINT {to}_{tag}\n"),
+                );
+            }
+            renamed = renamed.replace(
+                &format!("JOINT Hand_{side}\n"),
+                &format!("JOINT Grip_{tag}\n"),
+            );
+        }
+        (original, renamed)
+    }
+
+    #[test]
+    fn a_joint_map_finds_what_the_names_do_not_and_the_same_pose_follows() {
+        let (original, renamed) = renamed_bandai();
+        let e = Character::read(renamed.as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("left wrist"), "{e}");
+        let map =
+            JointMap::from_json(r#"{"left_wrist": "Grip_A", "right_wrist": "Grip_B"}"#).unwrap();
+        let named = Character::read_with(renamed.as_bytes(), &map).unwrap();
+        let plain = Character::read(original.as_bytes()).unwrap();
+        // The reference pose is found through the map too (the folded bind pose does not stand,
+        // so both take the first frame), and the same motion lands the same way on both.
+        assert_eq!(named.reference, plain.reference);
+        let mut motion = rig::t_pose(1.0 / 30.0);
+        let arm = motion.skeleton().find("LeftArm").unwrap();
+        let at = motion.skeleton().first_channel(arm);
+        let mut frames = motion.frame(0).to_vec();
+        frames.extend_from_slice(motion.frame(0));
+        frames[motion.skeleton().channel_count() + at] = 40.0;
+        motion = Motion::new(motion.skeleton().clone(), 1.0 / 30.0, frames).unwrap();
+        let mut on_named = named.write_bvh(&motion).unwrap();
+        for (side, tag) in [("L", "A"), ("R", "B")] {
+            for (from, to) in [
+                ("Shoulder", "Clav"),
+                ("UpperArm", "Link1"),
+                ("LowerArm", "Link2"),
+            ] {
+                on_named = on_named.replace(&format!("{to}_{tag}\n"), &format!("{from}_{side}\n"));
+            }
+            on_named = on_named.replace(&format!("Grip_{tag}\n"), &format!("Hand_{side}\n"));
+        }
+        assert_eq!(on_named, plain.write_bvh(&motion).unwrap());
+    }
 
     #[test]
     fn the_standard_rig_as_glb_reads_back_as_its_skeleton() {

@@ -81,6 +81,11 @@ pub fn bind_pose(skeleton: &Skeleton) -> Vec<f64> {
 /// (hips to head within 30° of +Y or +Z); otherwise — bones folded along one axis, as the
 /// Bandai files have them — the first frame itself, which shows the body standing.
 pub fn reference_pose(motion: &Motion) -> Vec<f64> {
+    reference_pose_with(motion, &JointMap::default())
+}
+
+/// [`reference_pose`] with the body's joints found through `map`.
+pub fn reference_pose_with(motion: &Motion, map: &JointMap) -> Vec<f64> {
     let skeleton = motion.skeleton();
     let mut values = bind_pose(skeleton);
     if motion.frames() == 0 {
@@ -95,7 +100,7 @@ pub fn reference_pose(motion: &Motion) -> Vec<f64> {
             }
         }
     }
-    let Ok(roles) = JointMap::default().resolve_humanoid(skeleton) else {
+    let Ok(roles) = map.resolve_humanoid(skeleton) else {
         return values;
     };
     let mut fk = ForwardKinematics::new(skeleton);

@@ -116,8 +116,8 @@ pub enum RoleError {
     },
     /// No joint matched the default names for a role.
     #[error(
-        "no joint for the {role}: expected one of {candidates}; name it in a joint map: \
-         {{\"{key}\": \"JointName\"}} in a --joint-map file, or {key}=JointName on POST /v1/rigs"
+        "no joint for the {role}: expected one of {candidates}; name it in a joint map \
+         ({{\"{key}\": \"JointName\"}})"
     )]
     NotFound {
         /// The role.
@@ -835,6 +835,19 @@ mod tests {
             assert_eq!(JointMap::from_json(&json.to_string()).unwrap(), map);
         }
         assert!(JointMap::default().name_mut("unit").is_none());
+        // And every JSON key but the unit and up axis is a name key.
+        let json = serde_json::to_value(JointMap::default()).unwrap();
+        let mut keys: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
+        keys.retain(|k| *k != "unit" && *k != "up");
+        keys.sort_unstable();
+        let mut names = JointMap::NAME_KEYS.to_vec();
+        names.sort_unstable();
+        assert_eq!(keys, names);
     }
 
     #[test]

@@ -384,11 +384,13 @@ fn find_column(record: &[Field], aliases: &[&str]) -> Result<Option<usize>, Wris
 
 /// Parses a wrist-position CSV into a [`WristRecording`] whose track is uniform: at the rows' own
 /// frame rate (1 / the mean step) when their steps are uniform, else resampled to the median step.
-/// Positions are kept as given (see the module doc on units).
+/// Positions are kept in their unit; they are made relative to the spine columns when the header
+/// has them, and Y is negated with [`WristCsvSettings::y_down`] (see the module doc).
 ///
 /// # Errors
-/// A [`WristCsvError`] for a header without the needed columns, a bad cell, decreasing times, a
-/// gap longer than `settings.max_gap_s`, or fewer than two rows.
+/// A [`WristCsvError`] for a header without the needed columns or with only some of the spine
+/// columns, a bad cell, decreasing times, a gap longer than `settings.max_gap_s`, or fewer than
+/// two rows.
 pub fn parse_wrist_csv(
     bytes: &[u8],
     settings: &WristCsvSettings,

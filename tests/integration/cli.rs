@@ -471,7 +471,7 @@ fn a_joint_map_names_the_joints_of_a_rig_no_convention_covers() {
     let output = run(&without);
     assert_eq!(output.status.code(), Some(2));
     let message = String::from_utf8_lossy(&output.stderr).to_string();
-    assert!(message.contains("in a --joint-map file"), "{message}");
+    assert!(message.contains("name it in a joint map"), "{message}");
     let mut with = without.to_vec();
     with.extend(["--joint-map", &map]);
     run_ok(&with);
@@ -481,6 +481,18 @@ fn a_joint_map_names_the_joints_of_a_rig_no_convention_covers() {
     // A joint map belongs to --rig.
     let output = run(&["generate", wav.to_str().unwrap(), "--joint-map", &map]);
     assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--rig"));
+    // Unit and up are the character's own; a map that sets them is refused, not ignored.
+    let with_up = write_temp(
+        &dir,
+        "up.json",
+        br#"{"left_wrist": "Gripper_A", "up": "z"}"#,
+    );
+    let mut args = without.to_vec();
+    args.extend(["--joint-map", with_up.to_str().unwrap()]);
+    let output = run(&args);
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("joint names only"));
 }
 
 #[test]

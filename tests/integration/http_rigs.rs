@@ -1,7 +1,7 @@
 //! `POST /v1/rigs` and `rig=ID` on `POST /v1/gestures` (`docs/architecture.md` §4): a stored
 //! character by content id, BVH on its skeleton, and a specific 4xx for every bad upload.
 
-use expressgesture::digest::{sha256_id, sha256_id_of_parts};
+use expressgesture::digest::{sha256, sha256_id, sha256_id_of_parts};
 use expressgesture::motion::bvh;
 use reqwest::StatusCode;
 use serde_json::Value;
@@ -101,7 +101,7 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
     let body: Value = refused.json().await.unwrap();
     let message = body["error"]["message"].as_str().unwrap();
     assert!(
-        message.contains("left_wrist=JointName on POST /v1/rigs"),
+        message.contains("name it with the query parameter left_wrist=JointName"),
         "{message}"
     );
 
@@ -114,10 +114,13 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
     assert_eq!(answer["roles"]["left_wrist"], "Gripper_A");
     assert_eq!(answer["roles"]["right_elbow"], "Link2_B");
     let id = answer["id"].as_str().unwrap().to_owned();
-    // The id covers the names: the bytes, then a line per named role in the keys' order.
+    // The id covers the names: the bytes' digest, then a line per named role in the keys' order.
     assert_eq!(
         id,
-        sha256_id_of_parts(&[&bytes, b"\nleft_wrist=Gripper_A\nright_wrist=Gripper_B"])
+        sha256_id_of_parts(&[
+            &sha256(&bytes),
+            b"\nleft_wrist=Gripper_A\nright_wrist=Gripper_B"
+        ])
     );
     assert_ne!(id, sha256_id(&bytes));
     let animation = app
@@ -138,7 +141,11 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
     let body: Value = missing.json().await.unwrap();
     let message = body["error"]["message"].as_str().unwrap();
     assert!(message.contains("NoSuchJoint"), "{message}");
-    for query in ["?left_wrist=", "?left_hand=Gripper_A"] {
+    for query in [
+        "?left_wrist=",
+        "?left_wrist=A%0Aright_wrist%3DB",
+        "?left_hand=Gripper_A",
+    ] {
         let (status, code) = error_code(post(query).await.unwrap()).await;
         assert_eq!(
             (status, code.as_str()),

@@ -13,9 +13,10 @@ use http_body_util::{BodyExt, LengthLimitError, Limited};
 
 use std::sync::LazyLock;
 
-use crate::digest::sha256_id_of_parts;
-use crate::motion::JointMap;
+use crate::digest::{sha256, sha256_id, sha256_id_of_parts};
 use crate::motion::character::{Character, CharacterError};
+use crate::motion::retarget::RetargetError;
+use crate::motion::{JointMap, RoleError};
 use crate::server::error::ApiError;
 use crate::server::negotiate::{self, Format, QueryParam};
 use crate::server::state::AppState;
@@ -56,16 +57,19 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
         let Some((_, value)) = names.iter().find(|(p, _)| p.name == key) else {
             continue;
         };
-        if value.trim().is_empty() {
+        let value = value.trim();
+        if value.is_empty() || value.chars().any(char::is_control) {
             return Err(ApiError::InvalidParameter {
                 name: key.to_owned(),
-                message: format!("{key} must name a joint of the skeleton, got an empty value"),
+                message: format!(
+                    "{key} must name a joint of the skeleton (no control characters), got {value:?}"
+                ),
             });
         }
         if let Some(slot) = map.name_mut(key) {
-            *slot = Some(value.clone());
+            *slot = Some(value.to_owned());
         }
-        named.push((key, value.clone()));
+        named.push((key, value.to_owned()));
     }
     negotiate::negotiate(None, request.headers(), &[Format::Json])?;
     let limit = state.settings().max_rig_bytes;
@@ -104,7 +108,13 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
     let (id, character) = tokio::time::timeout_at((arrival + deadline).into(), work)
         .await
         .map_err(|_| ApiError::DeadlineExceeded(deadline))??
-        .map_err(|e| match e {
+        .map_err(|e| match &e {
+            CharacterError::NotHumanoid(RetargetError::Roles {
+                error: RoleError::NotFound { key, .. },
+                ..
+            }) => ApiError::NotHumanoid(format!(
+                "{e}; here, name it with the query parameter {key}=JointName"
+            )),
             CharacterError::NotHumanoid(_) => ApiError::NotHumanoid(e.to_string()),
             _ => ApiError::InvalidRig(e.to_string()),
         })?;
@@ -128,12 +138,18 @@ async fn store_inner(state: AppState, request: Request) -> Result<Response, ApiE
     Ok(response)
 }
 
-/// The id of a stored character: the `sha256:` of the file's bytes, or with joints named, of the
-/// bytes followed by a line `key=name` per named role, in the order of the joint map's keys.
+/// The id of a stored character: the `sha256:` of the file's bytes; with joints named, of the
+/// bytes' 32-byte SHA-256 followed by a line `\nkey=name` per named role in the order of the
+/// joint map's keys. The fixed-length digest keeps file and names apart, and names hold no
+/// control characters, so no two (file, names) pairs share a text.
 fn rig_id(bytes: &[u8], named: &[(&str, String)]) -> String {
+    if named.is_empty() {
+        return sha256_id(bytes);
+    }
+    let digest = sha256(bytes);
     let lines: String = named
         .iter()
         .map(|(key, name)| format!("\n{key}={name}"))
         .collect();
-    sha256_id_of_parts(&[bytes, lines.as_bytes()])
+    sha256_id_of_parts(&[&digest, lines.as_bytes()])
 }
