@@ -785,6 +785,12 @@ fn wrist_recording(
         return segment::parse_wrist_csv(bytes, settings)
             .context("not a BVH (no HIERARCHY at the start), so read as a wrist CSV");
     }
+    if settings.y_down || settings.time_unit != segment::TimeUnit::Seconds {
+        tracing::warn!(
+            "--y-down and --time-unit apply to wrist CSVs: a BVH's axes come from its skeleton and \
+             its clock is seconds from frame 0"
+        );
+    }
     let motion = motion::layout::to_output_layout(&motion::bvh::parse(bytes)?)?;
     let roles = motion::JointMap::default().resolve(motion.skeleton())?;
     let space = motion::BodySpace::resolve(&motion, None, None)?;

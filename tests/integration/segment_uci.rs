@@ -515,6 +515,10 @@ fn segment_reads_a_bvh_through_forward_kinematics() {
         assert!(iou((*start, *end), truth) >= 0.5, "{stdout}");
         assert_eq!(hand, "right");
     }
+    // The wrist CSV's options do not apply to a BVH: said, and the strokes are the same.
+    let (code, stdout_y, stderr) = segment_cli(&[path.to_str().expect("utf-8 path"), "--y-down"]);
+    assert_eq!((code, stdout_y.as_str()), (0, stdout.as_str()), "{stderr}");
+    assert!(stderr.contains("apply to wrist CSVs"), "{stderr}");
 }
 
 #[test]
