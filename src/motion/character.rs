@@ -370,24 +370,29 @@ mod tests {
     fn renamed_bandai() -> (String, String) {
         let original =
             include_str!("../../tests/fixtures/motion/bandai_byebye_chimpira_10fps.bvh").to_owned();
-        let mut renamed = original.clone();
+        let renamed = arm_names(&original, true);
+        (original, renamed)
+    }
+
+    /// Bandai's arm joint names (`Hand_L`) to unknown ones (`Grip_A`), or back.
+    fn arm_names(bvh: &str, to_unknown: bool) -> String {
+        let mut text = bvh.to_owned();
         for (side, tag) in [("L", "A"), ("R", "B")] {
-            for (from, to) in [
+            for (known, unknown) in [
                 ("Shoulder", "Clav"),
                 ("UpperArm", "Link1"),
                 ("LowerArm", "Link2"),
+                ("Hand", "Grip"),
             ] {
-                renamed = renamed.replace(
-                    &format!("JOINT {from}_{side}\n"),
-                    &format!("JOINT {to}_{tag}\n"),
-                );
+                let (known, unknown) = (format!("{known}_{side}\n"), format!("{unknown}_{tag}\n"));
+                text = if to_unknown {
+                    text.replace(&format!("JOINT {known}"), &format!("JOINT {unknown}"))
+                } else {
+                    text.replace(&unknown, &known)
+                };
             }
-            renamed = renamed.replace(
-                &format!("JOINT Hand_{side}\n"),
-                &format!("JOINT Grip_{tag}\n"),
-            );
         }
-        (original, renamed)
+        text
     }
 
     #[test]
@@ -409,17 +414,7 @@ mod tests {
         frames.extend_from_slice(motion.frame(0));
         frames[motion.skeleton().channel_count() + at] = 40.0;
         motion = Motion::new(motion.skeleton().clone(), 1.0 / 30.0, frames).unwrap();
-        let mut on_named = named.write_bvh(&motion).unwrap();
-        for (side, tag) in [("L", "A"), ("R", "B")] {
-            for (from, to) in [
-                ("Shoulder", "Clav"),
-                ("UpperArm", "Link1"),
-                ("LowerArm", "Link2"),
-            ] {
-                on_named = on_named.replace(&format!("{to}_{tag}\n"), &format!("{from}_{side}\n"));
-            }
-            on_named = on_named.replace(&format!("Grip_{tag}\n"), &format!("Hand_{side}\n"));
-        }
+        let on_named = arm_names(&named.write_bvh(&motion).unwrap(), false);
         assert_eq!(on_named, plain.write_bvh(&motion).unwrap());
     }
 

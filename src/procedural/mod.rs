@@ -749,9 +749,8 @@ impl Gesture {
             .iter()
             .flatten()
             .map(|plan| {
-                let peak = path_peak_speed(plan, self.stroke_s);
-                let palm = palm_peak_speed(plan, self.stroke_s);
-                (peak / MAX_STROKE_PEAK_M_S).max(palm / MAX_STROKE_PALM_DEG_S)
+                let peak = peak_rates(plan, self.stroke_s);
+                (peak.wrist_m_s / MAX_STROKE_PEAK_M_S).max(peak.palm_deg_s / MAX_STROKE_PALM_DEG_S)
             })
             .fold(0.0, f64::max);
         if over > 1.0 {
@@ -811,7 +810,7 @@ fn aim_acceleration(plan: &ArmPlan, stroke_s: f64, fps: f64, target_m_s2: f64) -
                 share,
             };
             onset.apply(&mut trial);
-            if path_peak_speed(&trial, stroke_s) > MAX_STROKE_PEAK_M_S {
+            if peak_rates(&trial, stroke_s).wrist_m_s > MAX_STROKE_PEAK_M_S {
                 continue;
             }
             path.clear();
@@ -827,37 +826,32 @@ fn aim_acceleration(plan: &ArmPlan, stroke_s: f64, fps: f64, target_m_s2: f64) -
     best.1
 }
 
-/// The highest wrist speed along a plan performed in `stroke_s` seconds, sampled finely.
-fn path_peak_speed(plan: &ArmPlan, stroke_s: f64) -> f64 {
-    const STEPS: usize = 400;
-    let mut prev = plan.start;
-    let mut peak: f64 = 0.0;
-    for m in &plan.moves {
-        let dt = m.share * stroke_s / STEPS as f64;
-        let mut last = m.at(&prev, 0.0).wrist;
-        for i in 1..=STEPS {
-            let p = m.at(&prev, i as f64 / STEPS as f64).wrist;
-            peak = peak.max(norm(&sub(&p, &last)) / dt);
-            last = p;
-        }
-        prev = m.to;
-    }
-    peak
+/// The fastest a plan performed in `stroke_s` seconds moves: wrist speed (m/s) and palm turn
+/// (degrees per second), sampled finely.
+struct PeakRates {
+    wrist_m_s: f64,
+    palm_deg_s: f64,
 }
 
-/// The fastest turn of the palm direction along a plan performed in `stroke_s` seconds,
-/// degrees per second, sampled finely.
-fn palm_peak_speed(plan: &ArmPlan, stroke_s: f64) -> f64 {
+fn peak_rates(plan: &ArmPlan, stroke_s: f64) -> PeakRates {
     const STEPS: usize = 400;
     let mut prev = plan.start;
-    let mut peak: f64 = 0.0;
+    let mut peak = PeakRates {
+        wrist_m_s: 0.0,
+        palm_deg_s: 0.0,
+    };
     for m in &plan.moves {
         let dt = m.share * stroke_s / STEPS as f64;
-        let mut last = m.at(&prev, 0.0).palm_deg;
+        let mut last = m.at(&prev, 0.0);
         for i in 1..=STEPS {
-            let palm = m.at(&prev, i as f64 / STEPS as f64).palm_deg;
-            peak = peak.max((palm - last).abs() / dt);
-            last = palm;
+            let pose = m.at(&prev, i as f64 / STEPS as f64);
+            peak.wrist_m_s = peak
+                .wrist_m_s
+                .max(norm(&sub(&pose.wrist, &last.wrist)) / dt);
+            peak.palm_deg_s = peak
+                .palm_deg_s
+                .max((pose.palm_deg - last.palm_deg).abs() / dt);
+            last = pose;
         }
         prev = m.to;
     }

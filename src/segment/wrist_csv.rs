@@ -445,6 +445,7 @@ pub fn parse_wrist_csv(
             (record[0].line, record.len(), positions, spine)
         }
     };
+    let y_sign = if settings.y_down { -1.0 } else { 1.0 };
     // Rows as read: time in seconds on the input's clock, its line, and both wrists.
     let mut times: Vec<(f64, usize)> = Vec::new();
     let mut left = Vec::new();
@@ -513,7 +514,6 @@ pub fn parse_wrist_csv(
             }
             None => [0.0; 3],
         };
-        let y_sign = if settings.y_down { -1.0 } else { 1.0 };
         let body =
             |x: f64, y: f64, z: f64| [x - origin[0], y_sign * (y - origin[1]), z - origin[2]];
         times.push((time_s, line));

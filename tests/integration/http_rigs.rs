@@ -10,13 +10,30 @@ use crate::helpers::{TestApp, error_code, fixture, robot_rig, spawn_app, unity_a
 use crate::http::{engine, speech_like};
 
 async fn upload(app: &TestApp, body: Vec<u8>) -> reqwest::Response {
+    upload_with(app, "", body).await
+}
+
+/// `POST /v1/rigs` with a query string (`?left_wrist=…`, or empty).
+async fn upload_with(app: &TestApp, query: &str, body: Vec<u8>) -> reqwest::Response {
     app.client
-        .post(app.url("/v1/rigs"))
+        .post(app.url(&format!("/v1/rigs{query}")))
         .header("content-type", "application/octet-stream")
         .body(body)
         .send()
         .await
         .unwrap()
+}
+
+/// The BVH answer for `seconds` of speech on the stored character `id`.
+async fn animate_on(app: &TestApp, id: &str, seconds: f64) -> expressgesture::motion::Motion {
+    let animation = app
+        .post_wav(
+            &format!("?rig={id}&format=bvh"),
+            speech_like(seconds, 16_000, 1),
+        )
+        .await;
+    assert_eq!(animation.status(), StatusCode::OK);
+    bvh::parse(&animation.bytes().await.unwrap()).unwrap()
 }
 
 fn cmu() -> Vec<u8> {
@@ -73,14 +90,7 @@ async fn a_glb_rig_is_stored_with_its_joint_names() {
     assert_eq!(answer["roles"]["left_shoulder"], "unity:LeftUpperArm");
     assert_eq!(answer["roles"]["right_ankle"], "unity:RightFoot");
     let id = answer["id"].as_str().unwrap();
-    let animation = app
-        .post_wav(
-            &format!("?rig={id}&format=bvh"),
-            speech_like(2.0, 16_000, 1),
-        )
-        .await;
-    assert_eq!(animation.status(), StatusCode::OK);
-    let on_rig = bvh::parse(&animation.bytes().await.unwrap()).unwrap();
+    let on_rig = animate_on(&app, id, 2.0).await;
     assert_eq!(on_rig.skeleton().joints()[0].name, "unity:Hips");
     assert_eq!(on_rig.skeleton().joint_count(), 52);
 }
@@ -89,14 +99,9 @@ async fn a_glb_rig_is_stored_with_its_joint_names() {
 async fn joints_no_convention_finds_are_named_in_the_query() {
     let app = spawn_app(engine(), |_| {}).await;
     let bytes = robot_rig();
-    let post = |query: &'static str| {
-        app.client
-            .post(app.url(&format!("/v1/rigs{query}")))
-            .body(bytes.clone())
-            .send()
-    };
+    let post = |query: &'static str| upload_with(&app, query, bytes.clone());
     // Unnamed, the wrists are not found, and the message says how to name them here.
-    let refused = post("").await.unwrap();
+    let refused = post("").await;
     assert_eq!(refused.status(), StatusCode::UNPROCESSABLE_ENTITY);
     let body: Value = refused.json().await.unwrap();
     let message = body["error"]["message"].as_str().unwrap();
@@ -106,9 +111,7 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
     );
 
     // Named (in any order), the rest follows from the structure.
-    let stored = post("?right_wrist=Gripper_B&left_wrist=Gripper_A")
-        .await
-        .unwrap();
+    let stored = post("?right_wrist=Gripper_B&left_wrist=Gripper_A").await;
     assert_eq!(stored.status(), StatusCode::CREATED);
     let answer: Value = stored.json().await.unwrap();
     assert_eq!(answer["roles"]["left_wrist"], "Gripper_A");
@@ -123,20 +126,11 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
         ])
     );
     assert_ne!(id, sha256_id(&bytes));
-    let animation = app
-        .post_wav(
-            &format!("?rig={id}&format=bvh"),
-            speech_like(2.0, 16_000, 1),
-        )
-        .await;
-    assert_eq!(animation.status(), StatusCode::OK);
-    let on_rig = bvh::parse(&animation.bytes().await.unwrap()).unwrap();
+    let on_rig = animate_on(&app, &id, 2.0).await;
     assert_eq!(on_rig.skeleton(), bvh::parse(&bytes).unwrap().skeleton());
 
     // A name the skeleton lacks, an empty name and an unknown role are refused, each saying so.
-    let missing = post("?left_wrist=NoSuchJoint&right_wrist=Gripper_B")
-        .await
-        .unwrap();
+    let missing = post("?left_wrist=NoSuchJoint&right_wrist=Gripper_B").await;
     assert_eq!(missing.status(), StatusCode::UNPROCESSABLE_ENTITY);
     let body: Value = missing.json().await.unwrap();
     let message = body["error"]["message"].as_str().unwrap();
@@ -146,7 +140,7 @@ async fn joints_no_convention_finds_are_named_in_the_query() {
         "?left_wrist=A%0Aright_wrist%3DB",
         "?left_hand=Gripper_A",
     ] {
-        let (status, code) = error_code(post(query).await.unwrap()).await;
+        let (status, code) = error_code(post(query).await).await;
         assert_eq!(
             (status, code.as_str()),
             (StatusCode::BAD_REQUEST, "invalid_parameter"),
